@@ -1,0 +1,11 @@
+# The table of contents: one chapter per idea, each backed by a module of oneshot.
+format: jb-book
+root: book/intro
+parts:
+  - caption: Reproducing the paper
+    numbered: true
+    chapters:
+      - file: book/01_mdp
+  - caption: Back matter
+    chapters:
+      - file: book/references

@@ -1,0 +1,137 @@
+"""Environments and seeding (chapter 1, "Imitation as a Markov decision process").
+
+The paper's MDP M = (S, A, P, T) (its eq. 1) is, in gymnasium terms, an
+observation space S, an action space A, the environment's ``step`` as P and the
+time limit as T.  Everything in ``oneshot`` is written for any environment whose
+observation space is a flat ``Box`` and whose action space is a flat ``Box`` or
+a ``Discrete``; :func:`env_spaces` checks that once and says which space it
+cannot handle.  Pendulum-v1 and CartPole-v1 are the paper's two, but nothing
+here knows their names.
+"""
+
+import os
+import random
+from dataclasses import dataclass
+from functools import cache
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from oneshot.errors import OneshotError
+
+# pygame, which draws the classic-control frames, opens an audio device on
+# import; on a headless machine that prints "XDG_RUNTIME_DIR is invalid" to
+# stderr, which would end up in the book's cell outputs.  We never play sound.
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+
+@dataclass(frozen=True)
+class EnvSpaces:
+    """What the networks need to know about an environment's spaces."""
+
+    env_id: str
+    obs_dim: int
+    """Length of the observation vector."""
+    discrete: bool
+    """True for a ``Discrete`` action space, False for a ``Box``."""
+    act_dim: int
+    """Number of actions (``Discrete``) or length of the action vector (``Box``)."""
+    action_low: np.ndarray | None
+    """Lower bound of a ``Box`` action, None for ``Discrete``."""
+    action_high: np.ndarray | None
+    """Upper bound of a ``Box`` action, None for ``Discrete``."""
+    max_episode_steps: int
+    """The horizon T: the time limit after which an episode is truncated."""
+
+
+def _make(env_id: str, **kwargs) -> gym.Env:
+    if not isinstance(env_id, str) or not env_id:
+        raise OneshotError(f"environment id must be a non-empty string, got {env_id!r}")
+    try:
+        return gym.make(env_id, **kwargs)
+    except gym.error.Error as error:
+        raise OneshotError(f"cannot make environment {env_id!r}: {error}") from None
+
+
+def _describe(space: gym.Space) -> str:
+    return f"{type(space).__name__} {space}"
+
+
+@cache
+def env_spaces(env_id: str) -> EnvSpaces:
+    """Check that ``env_id`` has spaces ``oneshot`` supports and describe them.
+
+    Raises :class:`OneshotError` naming the space otherwise.
+    """
+    env = _make(env_id)
+    try:
+        obs_space, act_space = env.observation_space, env.action_space
+        horizon = env.spec.max_episode_steps if env.spec else None
+    finally:
+        env.close()
+    if not (isinstance(obs_space, gym.spaces.Box) and len(obs_space.shape) == 1):
+        raise OneshotError(
+            f"{env_id}: observation space {_describe(obs_space)} is not supported "
+            "(oneshot needs a one-dimensional Box)"
+        )
+    if not horizon:
+        raise OneshotError(f"{env_id}: has no time limit (max_episode_steps), so no horizon T")
+    if isinstance(act_space, gym.spaces.Discrete) and int(act_space.start) == 0:
+        return EnvSpaces(env_id, obs_space.shape[0], True, int(act_space.n), None, None, horizon)
+    if isinstance(act_space, gym.spaces.Box) and len(act_space.shape) == 1:
+        low, high = act_space.low.astype(np.float32), act_space.high.astype(np.float32)
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+            raise OneshotError(f"{env_id}: action space {_describe(act_space)} is unbounded")
+        return EnvSpaces(env_id, obs_space.shape[0], False, act_space.shape[0], low, high, horizon)
+    raise OneshotError(
+        f"{env_id}: action space {_describe(act_space)} is not supported "
+        "(oneshot needs a one-dimensional Box or a Discrete starting at 0)"
+    )
+
+
+def make_env(env_id: str, seed: int | None = None, render_mode: str | None = None) -> gym.Env:
+    """Make one environment, its spaces checked and its action space seeded.
+
+    The episode itself is seeded by ``env.reset(seed=...)``; ``seed`` here only
+    seeds ``env.action_space.sample()``, so random actions repeat too.
+    """
+    env_spaces(env_id)
+    env = _make(env_id, render_mode=render_mode)
+    if seed is not None:
+        env.action_space.seed(seed)
+    return env
+
+
+def make_vector_env(env_id: str, num_envs: int, seed: int | None = None) -> gym.vector.VectorEnv:
+    """Make ``num_envs`` copies of ``env_id`` stepped together in this process.
+
+    Autoreset is SAME_STEP: the step that ends an episode already returns the
+    next episode's first observation, and the last observation of the ended
+    episode arrives in ``info["final_obs"]``.  Rollouts need that observation
+    to bootstrap the value of a truncated episode (chapter 2).
+    """
+    if num_envs < 1:
+        raise OneshotError(f"number of environments must be at least 1, got {num_envs}")
+    env_spaces(env_id)
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: _make(env_id) for _ in range(num_envs)],
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
+    if seed is not None:
+        envs.action_space.seed(seed)
+    return envs
+
+
+def seed_everything(seed: int, threads: int = 1) -> None:
+    """Seed python, numpy and torch, and fix torch's thread count.
+
+    The networks in this book are so small that one thread is the fastest,
+    and a fixed count keeps floating-point reductions in the same order, so
+    one seed gives the same numbers on the same machine.
+    """
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)

@@ -1,0 +1,89 @@
+"""Evaluating a policy the way the paper's Table 1 does (chapter 1).
+
+Table 1 reports "the cumulative rewards obtained from executing a learned
+policy in the simulator, averaged over 100 episodes".  :func:`evaluate` runs
+those episodes side by side in one vector environment, episode i starting
+from ``reset(seed=seed + i)``, so every method in the book is scored on the
+very same 100 start states, and a rerun gives the same numbers.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from oneshot.envs import make_vector_env
+from oneshot.errors import OneshotError
+from oneshot.policies import Policy
+
+EPISODES = 100
+"""The paper's number of evaluation episodes."""
+EVALUATION_SEED = 1_000_000
+"""First episode seed of every evaluation, far from the seeds used for training."""
+_MAX_PARALLEL = 100
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Every episode's return and length; the mean and std are over episodes."""
+
+    env_id: str
+    seed: int
+    returns: np.ndarray
+    lengths: np.ndarray
+
+    @property
+    def mean(self) -> float:
+        return float(self.returns.mean())
+
+    @property
+    def std(self) -> float:
+        """Standard deviation over episodes (population form, ddof=0)."""
+        return float(self.returns.std())
+
+    def summary(self) -> dict:
+        """A JSON-ready record: env, episodes, mean, std, returns."""
+        return {
+            "env": self.env_id,
+            "episodes": len(self.returns),
+            "seed": self.seed,
+            "mean": self.mean,
+            "std": self.std,
+            "returns": [float(r) for r in self.returns],
+        }
+
+
+def evaluate(
+    env_id: str,
+    policy: Policy,
+    episodes: int = EPISODES,
+    seed: int = EVALUATION_SEED,
+    progress: bool = False,
+) -> Evaluation:
+    """Run ``policy`` for ``episodes`` episodes seeded ``seed, seed+1, ...``.
+
+    Up to 100 episodes run at once in one vector environment; each episode
+    counts until its own termination or truncation, and what the vector
+    environment does with that slot afterwards is ignored.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise OneshotError(f"number of episodes must be a positive integer, got {episodes!r}")
+    returns = np.zeros(episodes)
+    lengths = np.zeros(episodes, dtype=np.int64)
+    bar = tqdm(total=episodes, desc=f"evaluate {env_id}", unit="episode", disable=not progress)
+    for start in range(0, episodes, _MAX_PARALLEL):
+        count = min(_MAX_PARALLEL, episodes - start)
+        envs = make_vector_env(env_id, count)
+        obs, _ = envs.reset(seed=[seed + start + i for i in range(count)])
+        running = np.ones(count, dtype=bool)
+        wave = slice(start, start + count)
+        while running.any():
+            obs, reward, terminated, truncated, _ = envs.step(policy(obs))
+            returns[wave][running] += reward[running]
+            lengths[wave][running] += 1
+            finished = running & (terminated | truncated)
+            bar.update(int(finished.sum()))
+            running &= ~finished
+        envs.close()
+    bar.close()
+    return Evaluation(env_id, seed, returns, lengths)

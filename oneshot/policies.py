@@ -1,0 +1,45 @@
+"""What a policy is in ``oneshot``, and the policies every chapter can name.
+
+A policy is any callable from a batch of observations, shape ``(N, obs_dim)``,
+to a batch of actions: shape ``(N,)`` integers for a ``Discrete`` space,
+``(N, act_dim)`` floats for a ``Box``.  Batching lets evaluation run 100
+episodes side by side in one vector environment (chapter 1).
+
+:func:`load_policy` turns the names the command line accepts (``random``,
+``expert``, or a checkpoint file) into such a callable.
+"""
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from oneshot.envs import env_spaces
+from oneshot.errors import OneshotError
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+class RandomPolicy:
+    """Uniformly random actions, from its own seeded generator."""
+
+    def __init__(self, env_id: str, seed: int = 0):
+        self.spaces = env_spaces(env_id)
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        n = len(observations)
+        if self.spaces.discrete:
+            return self.rng.integers(0, self.spaces.act_dim, size=n)
+        low, high = self.spaces.action_low, self.spaces.action_high
+        return self.rng.uniform(low, high, size=(n, self.spaces.act_dim)).astype(np.float32)
+
+
+def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:
+    """The policy called ``name`` for ``env_id``: ``random`` or a checkpoint file."""
+    if name == "random":
+        return RandomPolicy(env_id, seed)
+    path = Path(name)
+    if not path.exists():
+        raise OneshotError(f"policy {name!r} is neither 'random' nor an existing file")
+    raise OneshotError(f"{path}: loading policy checkpoints is not supported yet")

@@ -1,0 +1,190 @@
+"""Pictures of episodes: frames, filmstrips, animations, an explorer (chapter 1).
+
+Frames come from gymnasium's ``rgb_array`` rendering (pygame, headless).  An
+episode is rendered by playing the policy again from the same seed, which
+reproduces a recorded demonstration exactly because both are deterministic.
+"""
+
+import io
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+from matplotlib.figure import Figure, SubFigure
+
+from oneshot.demos import play_episode
+from oneshot.envs import make_env
+from oneshot.policies import Policy
+
+
+@dataclass(frozen=True)
+class RenderedEpisode:
+    """One episode with a frame per state: frames[t] shows observations[t]."""
+
+    frames: np.ndarray
+    """Shape (T, H, W, 3), uint8."""
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+
+
+def render_episode(
+    env_id: str, policy: Policy, seed: int, max_steps: int | None = None, shrink: int = 2
+) -> RenderedEpisode:
+    """Play ``policy`` from ``reset(seed=seed)`` and keep every frame.
+
+    ``shrink`` averages shrink x shrink blocks of pixels, so a 200-frame
+    animation stays a few hundred kilobytes in the notebook, and the frames
+    are cropped to what the episode ever draws.
+    """
+    env = make_env(env_id, seed=seed, render_mode="rgb_array")
+    steps = []
+    for step in play_episode(env, policy, seed, render=True):
+        steps.append(step)
+        if max_steps is not None and len(steps) >= max_steps:
+            break
+    env.close()
+    observations, actions, rewards, frames = zip(*steps, strict=True)
+    return RenderedEpisode(
+        crop_to_content(_downscale(np.stack(frames), shrink)),
+        np.asarray(observations),
+        np.asarray(actions),
+        np.asarray(rewards),
+    )
+
+
+def _downscale(frames: np.ndarray, factor: int) -> np.ndarray:
+    # Averaging blocks, unlike striding, keeps one-pixel lines such as CartPole's track.
+    count, height, width, channels = frames.shape
+    height, width = height - height % factor, width - width % factor
+    blocks = frames[:, :height, :width].reshape(
+        count, height // factor, factor, width // factor, factor, channels
+    )
+    return blocks.mean(axis=(2, 4)).round().astype(np.uint8)
+
+
+def crop_to_content(frames: np.ndarray, margin: int = 8) -> np.ndarray:
+    """Cut away the background that no frame of the episode ever draws on.
+
+    The background colour is read from the top-left pixel; the crop is the
+    same for every frame, so an animation does not jump.
+    """
+    background = frames[0, 0, 0]
+    drawn = np.any(frames != background, axis=(0, 3))
+    rows, cols = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+    if len(rows) == 0:
+        return frames
+    top, bottom = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, frames.shape[1])
+    left, right = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, frames.shape[2])
+    return frames[:, top:bottom, left:right]
+
+
+def filmstrip(
+    frames: np.ndarray, steps: Sequence[int], title: str | None = None, width: float = 12.0,
+    columns: int = 6,
+) -> Figure:
+    """Frames at the given timesteps, ``columns`` to a row, each titled with its step."""
+    rows = -(-len(steps) // columns)
+    height, frame_width = frames.shape[1:3]
+    panel = width / columns
+    fig, axes = plt.subplots(
+        rows, columns, layout="constrained", squeeze=False,
+        figsize=(width, rows * (panel * height / frame_width + 0.3) + 0.3 * bool(title)),
+    )
+    for ax in axes.flat:
+        ax.set_axis_off()
+    for ax, step in zip(axes.flat, steps, strict=False):
+        ax.imshow(frames[step])
+        ax.set_title(f"t = {step}", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def animation_html(
+    frames: np.ndarray, fps: int = 25, every: int = 1, size: float = 3.0, title: str | None = None
+) -> str:
+    """A playable HTML animation of ``frames`` (matplotlib's ``to_jshtml``).
+
+    The HTML carries the frames as images plus a few lines of JavaScript, so
+    it plays on the static site with no kernel.
+    """
+    shown = frames[::every]
+    height, width = shown.shape[1:3]
+    fig, ax = plt.subplots(figsize=(size * width / height, size))
+    image = ax.imshow(shown[0])
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout(pad=0.2)
+
+    def show(i: int):
+        image.set_data(shown[i])
+        return (image,)
+
+    movie = animation.FuncAnimation(fig, show, frames=len(shown), interval=1000 * every / fps)
+    html = movie.to_jshtml(default_mode="once")
+    plt.close(fig)
+    return html
+
+
+def explorer_view(
+    episode: RenderedEpisode, t: int, state_labels: Sequence[str], action_label: str,
+    fig: Figure | SubFigure | None = None,
+) -> Figure | SubFigure:
+    """The explorer at timestep ``t``: the frame, and the states and actions with a cursor.
+
+    Pass ``fig`` to draw into an existing figure or subfigure (small multiples).
+    """
+    fig = fig or plt.figure(figsize=(9, 3), layout="constrained")
+    fig.clear()
+    grid = fig.add_gridspec(2, 2, width_ratios=(1, 2.2))
+    frame_ax = fig.add_subplot(grid[:, 0])
+    states_ax = fig.add_subplot(grid[0, 1])
+    action_ax = fig.add_subplot(grid[1, 1], sharex=states_ax)
+    frame_ax.imshow(episode.frames[t])
+    frame_ax.set_axis_off()
+    frame_ax.set_title(f"t = {t}", fontsize=10)
+    steps = np.arange(len(episode.observations))
+    for column, label in enumerate(state_labels):
+        states_ax.plot(steps, episode.observations[:, column], label=label, lw=1.2)
+    states_ax.legend(fontsize=8, loc="upper right", ncol=len(state_labels))
+    states_ax.set_ylabel("state", fontsize=9)
+    action_ax.step(steps, np.reshape(episode.actions, (len(steps), -1))[:, 0], where="post",
+                   color="tab:red", lw=1.2)
+    action_ax.set_ylabel(action_label, fontsize=9)
+    action_ax.set_xlabel("timestep t", fontsize=9)
+    for ax in (states_ax, action_ax):
+        ax.axvline(t, color="black", lw=1, alpha=0.6)
+        ax.tick_params(labelsize=8)
+    return fig
+
+
+def episode_explorer(episode: RenderedEpisode, state_labels: Sequence[str], action_label: str):
+    """A slider over the episode's timesteps driving :func:`explorer_view` (live Jupyter).
+
+    The view is drawn to a PNG held by an ``Image`` widget rather than shown
+    through an ``Output`` widget, so the notebook's saved widget state carries
+    the picture and the cell has the same outputs in every frontend.
+    """
+    import ipywidgets as widgets
+
+    slider = widgets.IntSlider(
+        value=0, min=0, max=len(episode.observations) - 1, description="t",
+        continuous_update=False, layout=widgets.Layout(width="60%"),
+    )
+    image = widgets.Image(format="png")
+    fig = plt.figure(figsize=(9, 3), layout="constrained")
+
+    def redraw(change=None) -> None:
+        explorer_view(episode, slider.value, state_labels, action_label, fig=fig)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=80)
+        image.value = buffer.getvalue()
+
+    redraw()
+    plt.close(fig)
+    slider.observe(redraw, names="value")
+    return widgets.VBox([slider, image])

@@ -1,0 +1,67 @@
+"""Shared fixtures: tiny environments with spaces oneshot must refuse or accept."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+
+class _SpacesEnv(gym.Env):
+    """An environment that only exists to carry a pair of spaces."""
+
+    def __init__(self, observation_space, action_space):
+        self.observation_space = observation_space
+        self.action_space = action_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        return self.observation_space.sample(), 0.0, False, False, {}
+
+
+_BOX = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+TEST_ENVS = {
+    "DictObs-v0": (gym.spaces.Dict({"a": _BOX}), gym.spaces.Discrete(2), 10),
+    "ImageObs-v0": (
+        gym.spaces.Box(0, 255, shape=(4, 4, 3), dtype=np.uint8), gym.spaces.Discrete(2), 10
+    ),
+    "MultiDiscreteAct-v0": (_BOX, gym.spaces.MultiDiscrete([2, 3]), 10),
+    "UnboundedAct-v0": (_BOX, gym.spaces.Box(-np.inf, np.inf, shape=(1,)), 10),
+    "ShiftedDiscrete-v0": (_BOX, gym.spaces.Discrete(3, start=1), 10),
+    "NoHorizon-v0": (_BOX, gym.spaces.Discrete(2), None),
+}
+for _id, (_obs, _act, _horizon) in TEST_ENVS.items():
+    if _id not in gym.registry:
+        gym.register(
+            id=_id,
+            entry_point=lambda obs=_obs, act=_act: _SpacesEnv(obs, act),
+            max_episode_steps=_horizon,
+        )
+
+
+@pytest.fixture(params=["CartPole-v1", "Pendulum-v1"])
+def env_id(request) -> str:
+    return request.param
+
+
+def lean_policy(observations: np.ndarray) -> np.ndarray:
+    """A hand-written CartPole controller: push the cart under the falling pole."""
+    angle, angular_velocity = observations[:, 2], observations[:, 3]
+    return (angle + 0.5 * angular_velocity > 0).astype(np.int64)
+
+
+@pytest.fixture(scope="session")
+def cartpole_demo():
+    from oneshot.demos import record_demonstration
+
+    return record_demonstration("CartPole-v1", lean_policy, seed=0, provenance={"policy": "lean"})
+
+
+@pytest.fixture(scope="session")
+def pendulum_demo():
+    from oneshot.demos import record_demonstration
+    from oneshot.policies import RandomPolicy
+
+    policy = RandomPolicy("Pendulum-v1", seed=0)
+    return record_demonstration("Pendulum-v1", policy, seed=0, provenance={"policy": "random"})
