@@ -6,6 +6,7 @@ parts:
     numbered: true
     chapters:
       - file: book/01_mdp
+      - file: book/02_trpo
   - caption: Back matter
     chapters:
       - file: book/references

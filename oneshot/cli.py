@@ -7,10 +7,13 @@ on stderr, never a traceback; long work shows a progress bar on stderr.
 
 import argparse
 import json
+import shlex
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from oneshot.errors import OneshotError
+from oneshot.files import write_json
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,6 +73,160 @@ def _run_evaluate(args: argparse.Namespace) -> dict:
     return {"policy": args.policy, **result.summary()}
 
 
+# --- expert -------------------------------------------------------------------
+
+
+def _add_expert(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", required=True, help="gymnasium environment id")
+    parser.add_argument("--seed", type=_seed, required=True, help="training seed")
+    parser.add_argument(
+        "--steps", type=_positive_int, help="environment steps (default: the tuned budget)"
+    )
+    parser.add_argument("--out", type=Path, required=True,
+                        help="folder for expert.pt, curve.json and summary.json")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing expert")
+
+
+def _run_expert(args: argparse.Namespace) -> dict:
+    from oneshot import trpo
+    from oneshot.evaluate import evaluate
+
+    _check_output_dir(args.out, "expert.pt", args.overwrite)
+    budget = {"total_steps": args.steps} if args.steps else {}
+    config = trpo.default_config(args.env, seed=args.seed, **budget)
+    result = trpo.train(config, progress=True)
+    evaluation = evaluate(args.env, result.policy(), progress=True)
+    summary = {
+        "env": args.env, "seed": args.seed, "steps": result.steps,
+        "seconds": round(result.seconds, 2),
+        "steps_per_second": round(result.steps / result.seconds),
+        "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
+        "eval_std": evaluation.std, "command": args.command_line,
+    }
+    trpo.save_expert(result, args.out / "expert.pt", {"command": args.command_line})
+    write_json(args.out / "curve.json", result.curve)
+    write_json(args.out / "summary.json", summary)
+    print(f"{args.env}: {result.steps} steps in {result.seconds:.1f} s; deterministic return "
+          f"{evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} episodes")
+    return summary
+
+
+# --- demo ---------------------------------------------------------------------
+
+
+def _add_demo(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", required=True, help="gymnasium environment id")
+    parser.add_argument("--expert", help="expert checkpoint (default: the shipped expert)")
+    parser.add_argument("--seed", type=_seed, required=True, help="reset seed of the episode")
+    parser.add_argument("--out", type=Path, required=True, help="the .npz file to write")
+
+
+def _run_demo(args: argparse.Namespace) -> dict:
+    from oneshot import shipped, trpo
+    from oneshot.demos import record_demonstration
+
+    if args.out.is_dir():
+        raise OneshotError(f"--out {args.out} is a folder; give a .npz file name")
+    path = args.expert or str(shipped.expert_dir(args.env).relative_to(shipped.DATA.parent.parent)
+                              / "expert.pt")
+    expert = trpo.load_expert(
+        args.expert or shipped.expert_dir(args.env) / "expert.pt", args.env
+    )
+    demo = record_demonstration(args.env, expert, args.seed, provenance={
+        "command": args.command_line, "policy": f"TRPO expert {path}",
+        "expert": expert.provenance,
+    })
+    demo.save(args.out)
+    print(f"{args.env}: recorded {len(demo)} pairs from reset(seed={args.seed}), "
+          f"return {demo.total_return:.2f}, saved to {args.out}")
+    return {"env": args.env, "seed": args.seed, "length": len(demo),
+            "return": demo.total_return, "out": str(args.out)}
+
+
+# --- imitate ------------------------------------------------------------------
+
+
+def _add_imitate(parser: argparse.ArgumentParser) -> None:
+    from oneshot.gan import GANConfig
+
+    defaults = GANConfig("CartPole-v1")
+    parser.add_argument("--env", required=True, help="gymnasium environment id")
+    parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
+    parser.add_argument("--method", choices=["gan", "bc"], default="gan",
+                        help="the paper's GAN or behavioural cloning (default: %(default)s)")
+    parser.add_argument("--window", type=_positive_int, help="window length m "
+                        f"(default: {defaults.window})")
+    parser.add_argument("--samples", type=_positive_int,
+                        help=f"iterations per seed (default: {defaults.samples:.0e})")
+    parser.add_argument("--seeds", type=_positive_int, default=1,
+                        help="train K seeds, SEED .. SEED+K-1, together (default: 1)")
+    parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
+    parser.add_argument("--out", type=Path, required=True, help="folder for the policies")
+    parser.add_argument("--overwrite", action="store_true", help="replace existing policies")
+
+
+def _run_imitate(args: argparse.Namespace) -> dict:
+    from dataclasses import asdict
+
+    from oneshot import bc, gan, shipped
+    from oneshot.demos import Demonstration
+
+    _check_output_dir(args.out, "summary.json", args.overwrite)
+    demo_path = args.demo or shipped.demo_path(args.env)
+    demo = Demonstration.load(demo_path, env_id=args.env)
+    overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
+    config = gan.default_config(args.env, **overrides)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    trainer = gan.train if args.method == "gan" else bc.train
+    result = trainer(config, demo, seeds, progress=True)
+    policies = []
+    for k, seed in enumerate(seeds):
+        path = args.out / f"policy_seed{seed}.pt"
+        gan.save_policy(result.policy(k), path, args.method, asdict(config),
+                        {"command": args.command_line, "seed": seed, "demo": str(demo_path)})
+        policies.append(str(path))
+    summary = {
+        "env": args.env, "method": args.method, "seeds": seeds, "samples": result.samples,
+        "seconds": round(result.seconds, 2),
+        "samples_per_second": round(result.samples * len(seeds) / result.seconds),
+        "config": asdict(config), "demo": str(demo_path), "policies": policies,
+        "command": args.command_line,
+    }
+    write_json(args.out / "curves.json", result.curves)
+    write_json(args.out / "summary.json", summary)
+    print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {result.samples} samples in "
+          f"{result.seconds:.1f} s; policies in {args.out}")
+    return summary
+
+
+# --- bench --------------------------------------------------------------------
+
+
+def _add_bench(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("which", choices=["trpo"], help="what to measure")
+    parser.add_argument("--repeats", type=_positive_int, default=3,
+                        help="runs per environment; the median is reported (default: %(default)s)")
+
+
+def _run_bench(args: argparse.Namespace) -> dict:
+    from oneshot import bench
+
+    report = bench.bench_trpo(repeats=args.repeats, progress=True)
+    for env_id, row in report["environments"].items():
+        verdict = "meets" if row["meets_targets"] else "MISSES"
+        print(f"{env_id}: median {row['median_steps_per_second']} steps/s "
+              f"(target {row['target_steps_per_second']}), {row['median_seconds']} s, "
+              f"return {row['median_eval_mean']} (target {row['target_eval_mean']}): {verdict}")
+    return report
+
+
+def _check_output_dir(folder: Path, marker: str, overwrite: bool) -> None:
+    if folder.exists() and not folder.is_dir():
+        raise OneshotError(f"--out {folder} exists and is not a folder")
+    if (folder / marker).exists() and not overwrite:
+        raise OneshotError(f"{folder / marker} exists; pass --overwrite to replace it")
+
+
 # --- the table of subcommands -------------------------------------------------
 
 
@@ -81,12 +238,13 @@ def _not_yet(name: str) -> Callable[[argparse.Namespace], dict]:
 
 
 _COMMANDS: dict[str, tuple[str, Callable, Callable]] = {
-    "expert": ("train a TRPO expert on an environment", lambda p: None, _not_yet("expert")),
-    "demo": ("record one expert episode as a demonstration", lambda p: None, _not_yet("demo")),
-    "imitate": ("train the paper's GAN on one demonstration", lambda p: None, _not_yet("imitate")),
+    "expert": ("train a TRPO expert on an environment", _add_expert, _run_expert),
+    "demo": ("record one expert episode as a demonstration", _add_demo, _run_demo),
+    "imitate": ("train the paper's GAN (or BC) on one demonstration", _add_imitate,
+                _run_imitate),
     "evaluate": ("evaluate a policy over N seeded episodes", _add_evaluate, _run_evaluate),
     "reproduce": ("reproduce the paper's Tables 1 and 2", lambda p: None, _not_yet("reproduce")),
-    "bench": ("measure speed against the targets", lambda p: None, _not_yet("bench")),
+    "bench": ("measure speed and quality against the targets", _add_bench, _run_bench),
 }
 
 
@@ -107,7 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; return the process exit status."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.command_line = "python -m oneshot " + shlex.join(argv)
     try:
         summary = args.run(args)
     except OneshotError as error:

@@ -36,10 +36,24 @@ class RandomPolicy:
 
 
 def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:
-    """The policy called ``name`` for ``env_id``: ``random`` or a checkpoint file."""
+    """The policy called ``name`` for ``env_id``.
+
+    ``random`` is :class:`RandomPolicy`; ``expert`` is the shipped TRPO expert
+    of ``env_id``; anything else is a checkpoint file written by one of the
+    book's methods, checked before use.
+    """
+    from oneshot import gan, shipped, trpo
+    from oneshot.checkpoints import read_checkpoint
+
     if name == "random":
         return RandomPolicy(env_id, seed)
+    if name == "expert":
+        return trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
     path = Path(name)
-    if not path.exists():
-        raise OneshotError(f"policy {name!r} is neither 'random' nor an existing file")
-    raise OneshotError(f"{path}: loading policy checkpoints is not supported yet")
+    if not path.is_file():
+        raise OneshotError(f"policy {name!r} is neither 'random', 'expert' nor an existing file")
+    loaders = {"trpo": trpo.load_expert, "generator": gan.load_policy}
+    kind = read_checkpoint(path, env_id=env_id)["kind"]
+    if kind not in loaders:
+        raise OneshotError(f"{path}: unknown kind of policy {kind!r}")
+    return loaders[kind](path, env_id)

@@ -180,11 +180,65 @@ def episode_explorer(episode: RenderedEpisode, state_labels: Sequence[str], acti
 
     def redraw(change=None) -> None:
         explorer_view(episode, slider.value, state_labels, action_label, fig=fig)
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=80)
-        image.value = buffer.getvalue()
+        image.value = _png(fig)
 
     redraw()
     plt.close(fig)
     slider.observe(redraw, names="value")
     return widgets.VBox([slider, image])
+
+
+def comparison_filmstrip(
+    env_id: str, policies: dict[str, Policy], seed: int, steps: Sequence[int],
+    width: float = 12.0,
+) -> Figure:
+    """Each policy's episode from the same ``reset(seed=seed)``, one row per policy.
+
+    The same timesteps in every row, so the rows can be compared column by
+    column: the layout of the paper's Figures 3 and 4.
+    """
+    episodes = {name: render_episode(env_id, policy, seed) for name, policy in policies.items()}
+    height, frame_width = next(iter(episodes.values())).frames.shape[1:3]
+    panel = width / len(steps)
+    fig, axes = plt.subplots(
+        len(policies), len(steps), squeeze=False, layout="constrained",
+        figsize=(width, len(policies) * (panel * height / frame_width + 0.35)),
+    )
+    for row, (name, episode) in zip(axes, episodes.items(), strict=True):
+        returns = np.cumsum(episode.rewards)
+        for ax, step in zip(row, steps, strict=True):
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if step < len(episode.frames):
+                ax.imshow(episode.frames[step])
+                ax.set_title(f"t = {step}, return so far {returns[step]:.0f}", fontsize=7)
+            else:
+                ax.set_title(f"t = {step}: episode over", fontsize=7)
+        row[0].set_ylabel(name, fontsize=9)
+    return fig
+
+
+def start_state_explorer(
+    env_id: str, policies: dict[str, Policy], seeds: Sequence[int], steps: Sequence[int]
+):
+    """A slider over start-state seeds redrawing :func:`comparison_filmstrip` (live Jupyter)."""
+    import ipywidgets as widgets
+
+    slider = widgets.SelectionSlider(options=list(seeds), value=seeds[0],
+                                     description="reset seed", continuous_update=False)
+    image = widgets.Image(format="png")
+
+    def redraw(change=None) -> None:
+        fig = comparison_filmstrip(env_id, policies, slider.value, steps)
+        image.value = _png(fig)
+        plt.close(fig)
+
+    redraw()
+    slider.observe(redraw, names="value")
+    return widgets.VBox([slider, image])
+
+
+def _png(fig: Figure, dpi: int = 80) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()

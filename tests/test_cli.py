@@ -56,3 +56,46 @@ def test_every_subcommand_has_help_and_json():
     for name, sub in commands.items():
         assert sub.description, name
         assert "--json" in sub.format_help(), name
+
+
+def test_expert_then_demo_then_evaluate(tmp_path):
+    out = tmp_path / "expert"
+    result = run("expert", "--env", "CartPole-v1", "--seed", "1", "--steps", "4096", "--out",
+                 str(out), "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["steps"] == 4096 and summary["eval_episodes"] == 100
+    assert {p.name for p in out.iterdir()} == {"expert.pt", "curve.json", "summary.json"}
+    again = run("expert", "--env", "CartPole-v1", "--seed", "1", "--steps", "4096", "--out",
+                str(out))
+    assert again.returncode == 2 and "--overwrite" in again.stderr
+
+    demo = tmp_path / "demo.npz"
+    result = run("demo", "--env", "CartPole-v1", "--expert", str(out / "expert.pt"), "--seed", "5",
+                 "--out", str(demo), "--json")
+    assert result.returncode == 0, result.stderr
+    from oneshot.demos import Demonstration
+
+    loaded = Demonstration.load(demo, "CartPole-v1")
+    assert loaded.seed == 5 and "demo --env CartPole-v1" in loaded.provenance["command"]
+
+    result = run("evaluate", "--env", "CartPole-v1", "--policy", str(out / "expert.pt"), "--json")
+    assert result.returncode == 0, result.stderr
+    # the saved expert, reloaded, scores exactly what training reported on the same 100 seeds
+    assert json.loads(result.stdout.splitlines()[-1])["mean"] == summary["eval_mean"]
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["demo", "--env", "CartPole-v1", "--expert", "nope.pt", "--seed", "0", "--out", "x.npz"],
+         "nope.pt does not exist"),
+        (["expert", "--env", "CartPole-v1", "--seed", "0", "--steps", "-5", "--out", "x"],
+         "positive integer"),
+        (["evaluate", "--env", "MountainCar-v0", "--policy", "expert"], "no shipped expert"),
+    ],
+)
+def test_bad_expert_and_demo_arguments(args, words):
+    result = run(*args)
+    assert result.returncode == 2 and words in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

@@ -1,0 +1,74 @@
+"""K independent networks trained as one batched computation (chapter 4).
+
+The reproduction trains every model from several seeds.  Run one after the
+other, five seeds cost five times one; but these networks are so small that a
+training step is dominated by fixed per-operation overhead, not arithmetic.
+:class:`StackedMLP` therefore holds K networks of the same shape as stacked
+weight tensors, shape (K, fan_in, fan_out), and evaluates all of them with one
+batched matrix multiply per layer.  Nothing is shared between the K slices: each
+has its own initialisation (from its own seed), its own data and its own Adam
+moments (Adam is element-wise), so slice k follows exactly the trajectory of a
+run of seed k on its own.
+
+Exactly means bit for bit, which takes two precautions, both found by
+testing on this machine's MKL build.  A batched product rounds a lone slice
+(one seed, or the odd one out of an odd stack) differently from slices that
+come in pairs, so stacks are kept even by repeating the last seed
+(:func:`stack_seeds`; the copy is discarded).  And vectorised element-wise
+kernels finish a tensor with scalar code, so the trainers pad every seed's
+batch to a multiple of 16 samples (``oneshot.gan.WindowBatches``).
+"""
+
+import math
+from itertools import pairwise
+
+import torch
+from torch import nn
+
+
+def stack_seeds(seeds: list[int]) -> list[int]:
+    """The seeds to stack: ``seeds``, plus a copy of the last one if their number is odd."""
+    return list(seeds) + list(seeds[-1:]) * (len(seeds) % 2)
+
+
+def _linear_init(fan_in: int, fan_out: int, generator: torch.Generator):
+    """torch.nn.Linear's default initialisation, drawn from ``generator``."""
+    bound = 1.0 / math.sqrt(fan_in)
+    weight = (torch.rand(fan_out, fan_in, generator=generator) * 2 - 1) * bound
+    bias = (torch.rand(fan_out, generator=generator) * 2 - 1) * bound
+    return weight, bias
+
+
+class StackedMLP(nn.Module):
+    """K tanh MLPs of layer sizes ``sizes``; input (K, B, sizes[0]) -> (K, B, sizes[-1])."""
+
+    def __init__(self, sizes: list[int], generators: list[torch.Generator]):
+        super().__init__()
+        self.sizes = list(sizes)
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in pairwise(sizes):
+            pairs = [_linear_init(fan_in, fan_out, g) for g in generators]
+            self.weights.append(nn.Parameter(torch.stack([w.T for w, _ in pairs])))
+            self.biases.append(nn.Parameter(torch.stack([b[None, :] for _, b in pairs])))
+
+    @property
+    def count(self) -> int:
+        """K, the number of stacked networks."""
+        return self.weights[0].shape[0]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias, x, weight)
+            if i < last:
+                x = torch.tanh(x)
+        return x
+
+    def export(self, k: int) -> dict[str, torch.Tensor]:
+        """Network k as the ``state_dict`` of ``oneshot.nets.mlp(sizes)``."""
+        state = {}
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            state[f"{2 * i}.weight"] = weight[k].detach().T.contiguous()
+            state[f"{2 * i}.bias"] = bias[k, 0].detach().clone()
+        return state

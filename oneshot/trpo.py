@@ -1,0 +1,532 @@
+"""Trust Region Policy Optimization, the paper's expert (chapter 2).
+
+TRPO {Schulman et al. 2015} improves a stochastic policy pi_theta by maximising
+the surrogate advantage
+
+    L(theta) = E[ pi_theta(a|s) / pi_old(a|s) * A(s, a) ]                  (eq. 2.2)
+
+subject to a trust region on the mean KL divergence between old and new policy,
+
+    KL(theta) = E_s[ KL(pi_old(.|s) || pi_theta(.|s)) ] <= delta.          (eq. 2.3)
+
+Linearising L and taking the KL to second order gives the natural-gradient
+step s = F^-1 g, with F the Fisher matrix (the Hessian of the KL at
+theta_old).  Conjugate gradient finds s using only products F v; the step is
+scaled to the edge of the trust region, beta = sqrt(2 delta / s^T F s), and a
+backtracking line search shrinks it until the KL bound holds and L improved.
+
+This module reads top to bottom like the chapter: the policy, the rollout, the
+advantages (GAE), the surrogate and KL, the Fisher-vector product, conjugate
+gradient, the line search, the value fit, and finally :func:`train`.
+"""
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
+from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
+from oneshot.errors import OneshotError
+from oneshot.nets import mlp
+
+# --- hyperparameters -----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TRPOConfig:
+    """Every setting of one TRPO run; saved with the expert it produced."""
+
+    env_id: str
+    total_steps: int = 100_000
+    """Environment steps to train for, summed over the parallel environments."""
+    num_envs: int = 8
+    """Environments stepped side by side."""
+    rollout_steps: int = 256
+    """Steps per environment per update; a batch is num_envs * rollout_steps."""
+    gamma: float = 0.99
+    """Discount factor of the return the expert maximises."""
+    gae_lambda: float = 0.95
+    """GAE's bias-variance knob: 0 is one-step TD, 1 is the Monte Carlo return."""
+    max_kl: float = 0.01
+    """delta, the trust region's bound on the mean KL (eq. 2.3)."""
+    damping: float = 0.1
+    """Added to F's diagonal so conjugate gradient solves a well-conditioned system."""
+    cg_iterations: int = 10
+    """Conjugate-gradient iterations per update."""
+    fisher_fraction: float = 1.0
+    """Fraction of the batch the Fisher-vector products are computed on."""
+    backtrack_steps: int = 10
+    """Line-search tries before the update is abandoned."""
+    backtrack_ratio: float = 0.8
+    """Each try shrinks the step by this factor."""
+    value_lr: float = 1e-3
+    """Adam learning rate of the value network."""
+    value_epochs: int = 5
+    """Passes over the batch when fitting the value network."""
+    value_minibatch: int = 256
+    """Minibatch size of the value fit."""
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden layer sizes of the policy and value networks."""
+    init_log_std: float = 0.0
+    """Initial log standard deviation of a Gaussian policy."""
+    normalize_observations: bool = True
+    """Standardise observations with running statistics before the networks."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "total_steps": self.total_steps >= 1, "num_envs": self.num_envs >= 1,
+            "rollout_steps": self.rollout_steps >= 1, "gamma": 0 < self.gamma <= 1,
+            "gae_lambda": 0 <= self.gae_lambda <= 1, "max_kl": self.max_kl > 0,
+            "damping": self.damping >= 0, "cg_iterations": self.cg_iterations >= 1,
+            "fisher_fraction": 0 < self.fisher_fraction <= 1,
+            "backtrack_steps": self.backtrack_steps >= 1,
+            "backtrack_ratio": 0 < self.backtrack_ratio < 1, "value_lr": self.value_lr > 0,
+            "value_epochs": self.value_epochs >= 0, "value_minibatch": self.value_minibatch >= 1,
+            "hidden": len(self.hidden) >= 1 and min(self.hidden) >= 1,
+        }
+        if bad := [name for name, ok in checks.items() if not ok]:
+            raise OneshotError(f"TRPO setting {bad[0]}={getattr(self, bad[0])!r} is out of range")
+
+
+# Settings found in chapter 2's study; any other environment starts from the defaults.
+TUNED: dict[str, dict] = {
+    "CartPole-v1": dict(total_steps=100_000, num_envs=8, rollout_steps=256, gamma=0.99,
+                        max_kl=0.02, hidden=(64, 64)),
+    "Pendulum-v1": dict(total_steps=2_000_000, num_envs=16, rollout_steps=256, gamma=0.95,
+                        max_kl=0.02, init_log_std=-0.5, hidden=(64, 64)),
+}
+
+
+def default_config(env_id: str, **overrides) -> TRPOConfig:
+    """The tuned settings for ``env_id`` (if any), with ``overrides`` applied."""
+    env_spaces(env_id)
+    return replace(TRPOConfig(env_id, **TUNED.get(env_id, {})), **overrides)
+
+
+# --- the policy and its observation normaliser ---------------------------------
+
+
+class ObservationNormalizer(nn.Module):
+    """Running mean and variance of observations; the networks see (s - mean) / std.
+
+    Kept as buffers so they are saved in the expert's ``state_dict``.
+    """
+
+    def __init__(self, obs_dim: int, enabled: bool = True):
+        super().__init__()
+        self.enabled = enabled
+        self.register_buffer("mean", torch.zeros(obs_dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(obs_dim, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+
+    def update(self, batch: np.ndarray) -> None:
+        """Merge a batch into the running moments (Chan et al.'s parallel formula)."""
+        if not self.enabled:
+            return
+        batch = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.mean.numel())
+        n, mean, var = len(batch), batch.mean(0), batch.var(0, unbiased=False)
+        total = self.count + n
+        delta = mean - self.mean
+        merged = self.var * self.count + var * n + delta**2 * self.count * n / total
+        self.var.copy_(merged / total)
+        self.mean.add_(delta * n / total)
+        self.count.copy_(total)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if not self.enabled:
+            return obs
+        scaled = (obs - self.mean.float()) / torch.sqrt(self.var.float() + 1e-8)
+        return torch.clamp(scaled, -10.0, 10.0)
+
+
+class Actor(nn.Module):
+    """pi_theta(a|s): categorical over ``Discrete`` actions, diagonal Gaussian for ``Box``.
+
+    The Gaussian's log standard deviation is one learned vector, the same in
+    every state.  Sampled actions are clipped to the bounds only when sent to
+    the environment; log-probabilities are of the unclipped sample.
+    """
+
+    def __init__(self, spaces: EnvSpaces, hidden: tuple[int, ...], init_log_std: float = 0.0):
+        super().__init__()
+        self.discrete = spaces.discrete
+        self.net = mlp([spaces.obs_dim, *hidden, spaces.act_dim])
+        if not self.discrete:
+            self.log_std = nn.Parameter(torch.full((spaces.act_dim,), float(init_log_std)))
+
+    def distribution(self, obs: torch.Tensor) -> torch.Tensor:
+        """Log-probabilities of every action (Discrete) or the mean (Box)."""
+        out = self.net(obs)
+        return torch.log_softmax(out, dim=-1) if self.discrete else out
+
+    def log_prob(self, params: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        if self.discrete:
+            return params.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
+        z = (actions - params) / self.log_std.exp()
+        return (-0.5 * z**2 - self.log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+    def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        params = self.distribution(obs)
+        if self.discrete:
+            actions = torch.multinomial(params.exp(), 1).squeeze(-1)
+        else:
+            actions = params + self.log_std.exp() * torch.randn_like(params)
+        return actions, self.log_prob(params, actions)
+
+    def kl(self, old: torch.Tensor, new: torch.Tensor, old_log_std: torch.Tensor | None):
+        """KL(pi_old(.|s) || pi_new(.|s)) for every state in the batch."""
+        if self.discrete:
+            return (old.exp() * (old - new)).sum(-1)
+        log_std = self.log_std
+        return (
+            log_std - old_log_std
+            + (torch.exp(2 * old_log_std) + (old - new) ** 2) / (2 * torch.exp(2 * log_std))
+            - 0.5
+        ).sum(-1)
+
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        """The action an evaluated expert takes: the most likely one, or the mean."""
+        params = self.distribution(obs)
+        return params.argmax(-1) if self.discrete else params
+
+
+# --- rollouts --------------------------------------------------------------------
+
+
+@dataclass
+class Rollout:
+    """One batch of experience, shaped (rollout_steps, num_envs, ...)."""
+
+    observations: torch.Tensor
+    """Normalised s_t, as the policy saw them."""
+    actions: torch.Tensor
+    log_probs: torch.Tensor
+    rewards: torch.Tensor
+    terminated: torch.Tensor
+    """1 where the episode truly ended at this step (no value after it)."""
+    ended: torch.Tensor
+    """1 where the episode ended for any reason, terminated or truncated."""
+    next_observations: torch.Tensor
+    """Normalised s_{t+1}; at an episode's end, its final observation (not the reset one)."""
+    raw_observations: np.ndarray
+    """s_t before normalisation, to update the running moments."""
+    episode_returns: list[float] = field(default_factory=list)
+
+
+def collect_rollout(envs, obs: np.ndarray, actor: Actor, normalizer: ObservationNormalizer,
+                    steps: int, spaces: EnvSpaces, running_returns: np.ndarray):
+    """Step the vector env ``steps`` times with the stochastic policy.
+
+    Termination and truncation are kept apart: a truncated episode (the time
+    limit) still has a future, so its last next-observation is kept and its
+    value is bootstrapped; a terminated one has none.  Returns the rollout and
+    the observation to continue from.
+    """
+    n = envs.num_envs
+    obs_dim = spaces.obs_dim
+    observations = torch.empty(steps, n, obs_dim)
+    next_observations = torch.empty(steps, n, obs_dim)
+    actions = torch.empty(steps, n) if spaces.discrete else torch.empty(steps, n, spaces.act_dim)
+    log_probs, rewards = torch.empty(steps, n), torch.empty(steps, n)
+    terminated, ended = torch.empty(steps, n), torch.empty(steps, n)
+    raw_observations = np.empty((steps, n, obs_dim), dtype=np.float32)
+    finished_returns = []
+    low, high = spaces.action_low, spaces.action_high
+    with torch.inference_mode():
+        current = normalizer(torch.as_tensor(obs))
+        for t in range(steps):
+            raw_observations[t] = obs
+            action, log_prob = actor.sample(current)
+            env_action = action.numpy() if spaces.discrete else np.clip(action.numpy(), low, high)
+            obs, reward, term, trunc, info = envs.step(env_action)
+            done = term | trunc
+            true_next = obs
+            if done.any():
+                true_next = obs.copy()
+                true_next[done] = np.stack(info["final_obs"][done])
+                finished_returns.extend((running_returns[done] + reward[done]).tolist())
+            running_returns[:] = np.where(done, 0.0, running_returns + reward)
+            observations[t], actions[t], log_probs[t] = current, action, log_prob
+            rewards[t] = torch.as_tensor(reward)
+            terminated[t], ended[t] = torch.as_tensor(term), torch.as_tensor(done)
+            next_observations[t] = normalizer(torch.as_tensor(true_next))
+            current = normalizer(torch.as_tensor(obs))
+    rollout = Rollout(observations, actions, log_probs, rewards, terminated, ended,
+                      next_observations, raw_observations, finished_returns)
+    return rollout, obs
+
+
+# --- advantages ------------------------------------------------------------------
+
+
+def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
+        terminated: torch.Tensor, ended: torch.Tensor, gamma: float, lam: float):
+    """Generalised advantage estimation (Schulman et al. 2016), eq. 2.4.
+
+    delta_t = r_t + gamma * (1 - terminated_t) * V(s_{t+1}) - V(s_t)
+    A_t     = delta_t + gamma * lam * (1 - ended_t) * A_{t+1}
+
+    A truncated step keeps gamma * V(s_{t+1}), the bootstrap, but still cuts
+    the recursion, because A_{t+1} belongs to the next episode.  The last step
+    of the rollout bootstraps from V(s_T) and starts the recursion at 0.
+    Returns (advantages, value targets A_t + V(s_t)); all shaped (steps, envs).
+    """
+    deltas = rewards + gamma * (1.0 - terminated) * next_values - values
+    advantages = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in reversed(range(len(rewards))):
+        running = deltas[t] + gamma * lam * (1.0 - ended[t]) * running
+        advantages[t] = running
+    return advantages, advantages + values
+
+
+# --- the TRPO step -------------------------------------------------------------
+
+
+def surrogate(actor: Actor, obs, actions, advantages, old_log_probs) -> torch.Tensor:
+    """L(theta) = mean of pi_theta(a|s) / pi_old(a|s) * A  (eq. 2.2)."""
+    ratio = torch.exp(actor.log_prob(actor.distribution(obs), actions) - old_log_probs)
+    return (ratio * advantages).mean()
+
+
+def mean_kl(actor: Actor, obs, old_params, old_log_std) -> torch.Tensor:
+    """The trust region's KL(theta), averaged over states (eq. 2.3)."""
+    return actor.kl(old_params, actor.distribution(obs), old_log_std).mean()
+
+
+def flat_grad(output: torch.Tensor, params: list[torch.Tensor], **kwargs) -> torch.Tensor:
+    return torch.cat([g.reshape(-1) for g in torch.autograd.grad(output, params, **kwargs)])
+
+
+def fisher_vector_product(actor: Actor, obs, old_params, old_log_std, damping: float):
+    """A function v -> (F + damping I) v, F the Hessian of the mean KL at theta_old.
+
+    F v is the derivative of (grad KL) . v, a Hessian-vector product that
+    never forms F.  The gradient of the KL is built once with a graph, so each
+    product costs one backward pass.
+    """
+    params = list(actor.parameters())
+    kl_grad = flat_grad(mean_kl(actor, obs, old_params, old_log_std), params, create_graph=True)
+
+    def product(vector: torch.Tensor) -> torch.Tensor:
+        return flat_grad(kl_grad @ vector, params, retain_graph=True) + damping * vector
+
+    return product
+
+
+def conjugate_gradient(matvec, b: torch.Tensor, iterations: int, tolerance: float = 1e-10):
+    """Solve A x = b for a symmetric positive-definite A given only x -> A x (eq. 2.5).
+
+    Each iteration moves along a direction A-conjugate to all earlier ones, so
+    in exact arithmetic n iterations solve an n-dimensional system; a few
+    already give a good natural-gradient direction.
+    """
+    x = torch.zeros_like(b)
+    residual = b.clone()
+    direction = b.clone()
+    residual_norm = residual @ residual
+    for _ in range(iterations):
+        a_direction = matvec(direction)
+        alpha = residual_norm / (direction @ a_direction)
+        x += alpha * direction
+        residual -= alpha * a_direction
+        new_norm = residual @ residual
+        if new_norm < tolerance:
+            break
+        direction = residual + (new_norm / residual_norm) * direction
+        residual_norm = new_norm
+    return x
+
+
+def line_search(actor: Actor, step: torch.Tensor, surrogate_fn, kl_fn, max_kl: float,
+                steps: int, ratio: float) -> tuple[bool, int]:
+    """Try theta + ratio^k * step for k = 0, 1, ...; keep the first that is safe.
+
+    Safe means: the mean KL is within max_kl and the surrogate improved.  If no
+    try is safe, the parameters are restored to theta_old.  Returns whether a
+    step was accepted and how many shrinks it took.
+    """
+    params = nn.utils.parameters_to_vector(actor.parameters())
+    with torch.no_grad():
+        before = surrogate_fn()
+        for k in range(steps):
+            nn.utils.vector_to_parameters(params + ratio**k * step, actor.parameters())
+            if kl_fn() <= max_kl and surrogate_fn() > before:
+                return True, k
+        nn.utils.vector_to_parameters(params, actor.parameters())
+    return False, steps
+
+
+def update_policy(actor: Actor, batch: dict, config: TRPOConfig) -> dict:
+    """One TRPO update: gradient, CG direction, maximal step, line search."""
+    obs, actions, advantages = batch["obs"], batch["actions"], batch["advantages"]
+    with torch.no_grad():
+        old_params = actor.distribution(obs)
+    old_log_std = None if actor.discrete else actor.log_std.detach().clone()
+    old_log_probs = batch["log_probs"]
+
+    params = list(actor.parameters())
+    gradient = flat_grad(surrogate(actor, obs, actions, advantages, old_log_probs), params)
+    fisher_obs = obs[: max(1, int(len(obs) * config.fisher_fraction))]
+    fvp = fisher_vector_product(actor, fisher_obs, old_params[: len(fisher_obs)], old_log_std,
+                                config.damping)
+    direction = conjugate_gradient(fvp, gradient, config.cg_iterations)
+    curvature = direction @ fvp(direction)
+    full_step = torch.sqrt(2 * config.max_kl / (curvature + 1e-12)) * direction
+
+    accepted, shrinks = line_search(
+        actor, full_step,
+        lambda: surrogate(actor, obs, actions, advantages, old_log_probs),
+        lambda: mean_kl(actor, obs, old_params, old_log_std),
+        config.max_kl, config.backtrack_steps, config.backtrack_ratio,
+    )
+    with torch.no_grad():
+        kl = mean_kl(actor, obs, old_params, old_log_std).item()
+    return {"accepted": accepted, "shrinks": shrinks, "kl": kl}
+
+
+def update_value(critic: nn.Module, optimizer, obs, targets, config: TRPOConfig,
+                 generator: torch.Generator) -> float:
+    """Regress V(s) on the GAE value targets with a few epochs of Adam minibatches."""
+    loss = torch.tensor(0.0)
+    for _ in range(config.value_epochs):
+        order = torch.randperm(len(obs), generator=generator)
+        for start in range(0, len(obs), config.value_minibatch):
+            index = order[start : start + config.value_minibatch]
+            loss = ((critic(obs[index]).squeeze(-1) - targets[index]) ** 2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return loss.item()
+
+
+# --- training ------------------------------------------------------------------
+
+
+@dataclass
+class TRPOResult:
+    """A trained expert: its networks, learning curve and cost."""
+
+    config: TRPOConfig
+    actor: Actor
+    normalizer: ObservationNormalizer
+    curve: list[dict]
+    """One record per update: env steps so far and the mean return of the episodes finished."""
+    steps: int
+    seconds: float
+
+    def policy(self) -> "ExpertPolicy":
+        return ExpertPolicy(env_spaces(self.config.env_id), self.actor, self.normalizer)
+
+
+class ExpertPolicy:
+    """The deterministic expert as a batched numpy policy (see oneshot.policies).
+
+    A ``Box`` action is the Gaussian's mean clipped to the bounds, i.e. the
+    torque the environment actually applies, so a recorded demonstration
+    holds valid actions.
+    """
+
+    def __init__(self, spaces: EnvSpaces, actor: Actor, normalizer: ObservationNormalizer,
+                 provenance: dict | None = None):
+        self.spaces, self.actor, self.normalizer = spaces, actor.eval(), normalizer
+        self.provenance = provenance or {}
+
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            action = self.actor.deterministic(self.normalizer(torch.as_tensor(observations)))
+        if self.spaces.discrete:
+            return action.numpy()
+        return np.clip(action.numpy(), self.spaces.action_low, self.spaces.action_high)
+
+
+def _modules(actor: Actor, normalizer: ObservationNormalizer) -> nn.ModuleDict:
+    return nn.ModuleDict({"actor": actor, "normalizer": normalizer})
+
+
+def save_expert(result: TRPOResult, path: str | Path, provenance: dict) -> None:
+    """Write the expert as a checkpoint: weights, settings and how it was made."""
+    record = {"steps": result.steps, "seconds": result.seconds, **provenance}
+    save_checkpoint(path, "trpo", result.config.env_id, asdict(result.config),
+                    _modules(result.actor, result.normalizer).state_dict(), record)
+
+
+def load_expert(path: str | Path, env_id: str | None = None) -> ExpertPolicy:
+    """Rebuild a saved expert, checking the file first (``weights_only=True``)."""
+    record = read_checkpoint(path, "trpo", env_id)
+    try:
+        config = TRPOConfig(**{**record["config"], "hidden": tuple(record["config"]["hidden"])})
+    except (TypeError, KeyError) as error:
+        raise OneshotError(f"{path}: TRPO settings are not valid ({error})") from None
+    if config.env_id != record["env_id"]:
+        raise OneshotError(f"{path}: settings are for {config.env_id}, not {record['env_id']}")
+    spaces = env_spaces(config.env_id)
+    actor = Actor(spaces, config.hidden, config.init_log_std)
+    normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
+    load_weights(_modules(actor, normalizer), record["state_dict"], path)
+    return ExpertPolicy(spaces, actor, normalizer, record["provenance"])
+
+
+def train(config: TRPOConfig, progress: bool = False) -> TRPOResult:
+    """Train a TRPO expert on ``config.env_id`` from scratch; deterministic per seed."""
+    spaces = env_spaces(config.env_id)
+    seed_everything(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    actor = Actor(spaces, config.hidden, config.init_log_std)
+    critic = mlp([spaces.obs_dim, *config.hidden, 1])
+    optimizer = torch.optim.Adam(critic.parameters(), lr=config.value_lr)
+    normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
+
+    envs = make_vector_env(config.env_id, config.num_envs)
+    obs, _ = envs.reset(seed=[config.seed * 1000 + i for i in range(config.num_envs)])
+    normalizer.update(obs)
+    running_returns = np.zeros(config.num_envs)
+    batch_size = config.num_envs * config.rollout_steps
+    updates = -(-config.total_steps // batch_size)
+    curve, steps, start = [], 0, time.perf_counter()
+    bar = tqdm(total=updates * batch_size, desc=f"TRPO {config.env_id}", unit="step",
+               disable=not progress)
+    for _ in range(updates):
+        rollout, obs = collect_rollout(envs, obs, actor, normalizer, config.rollout_steps, spaces,
+                                       running_returns)
+        steps += batch_size
+        normalizer.update(rollout.raw_observations)
+        with torch.no_grad():
+            values = critic(rollout.observations).squeeze(-1)
+            next_values = critic(rollout.next_observations).squeeze(-1)
+        advantages, targets = gae(rollout.rewards, values, next_values, rollout.terminated,
+                                  rollout.ended, config.gamma, config.gae_lambda)
+        flat = {
+            "obs": rollout.observations.reshape(batch_size, -1),
+            "actions": rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]),
+            "log_probs": rollout.log_probs.reshape(-1),
+            "advantages": normalize(advantages.reshape(-1)),
+        }
+        stats = update_policy(actor, flat, config)
+        value_loss = update_value(critic, optimizer, flat["obs"], targets.reshape(-1), config,
+                                  generator)
+        episodes = rollout.episode_returns
+        curve.append({
+            "steps": steps,
+            "episodes": len(episodes),
+            "mean_return": float(np.mean(episodes)) if episodes else None,
+            "kl": stats["kl"], "accepted": stats["accepted"], "value_loss": value_loss,
+        })
+        bar.update(batch_size)
+        if episodes:
+            bar.set_postfix(mean_return=f"{np.mean(episodes):.1f}", refresh=False)
+    bar.close()
+    envs.close()
+    return TRPOResult(config, actor, normalizer, curve, steps, time.perf_counter() - start)
+
+
+def normalize(x: torch.Tensor) -> torch.Tensor:
+    """Advantages scaled to mean 0 and standard deviation 1 within the batch."""
+    return (x - x.mean()) / (x.std() + 1e-8)

@@ -1,0 +1,211 @@
+import numpy as np
+import pytest
+import torch
+
+from oneshot import trpo
+from oneshot.checkpoints import save_checkpoint
+from oneshot.envs import env_spaces
+from oneshot.errors import OneshotError
+from oneshot.evaluate import evaluate
+
+
+def test_conjugate_gradient_solves_a_known_spd_system():
+    generator = torch.Generator().manual_seed(0)
+    m = torch.randn(6, 6, generator=generator, dtype=torch.float64)
+    a = m @ m.T + 6 * torch.eye(6, dtype=torch.float64)
+    b = torch.randn(6, generator=generator, dtype=torch.float64)
+    x = trpo.conjugate_gradient(lambda v: a @ v, b, iterations=6)
+    torch.testing.assert_close(x, torch.linalg.solve(a, b))
+
+
+def _tiny_actor(env_id: str) -> tuple[trpo.Actor, torch.Tensor]:
+    torch.manual_seed(0)
+    spaces = env_spaces(env_id)
+    actor = trpo.Actor(spaces, hidden=(3,), init_log_std=-0.3).double()
+    obs = torch.randn(5, spaces.obs_dim, dtype=torch.float64)
+    return actor, obs
+
+
+class _MeanKL(torch.nn.Module):
+    """The mean KL as a module, so torch.func can differentiate it in the actor's weights."""
+
+    def __init__(self, actor, old, old_log_std):
+        super().__init__()
+        self.actor, self.old, self.old_log_std = actor, old, old_log_std
+
+    def forward(self, obs):
+        return trpo.mean_kl(self.actor, obs, self.old, self.old_log_std)
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Pendulum-v1"])
+def test_fisher_vector_product_matches_the_explicit_kl_hessian(env_id):
+    actor, obs = _tiny_actor(env_id)
+    with torch.no_grad():
+        old = actor.distribution(obs)
+    old_log_std = None if actor.discrete else actor.log_std.detach().clone()
+    kl = _MeanKL(actor, old, old_log_std)
+    names = [f"actor.{name}" for name, _ in actor.named_parameters()]
+    shapes = [p.shape for p in actor.parameters()]
+    flat = torch.nn.utils.parameters_to_vector(actor.parameters()).detach()
+
+    def kl_at(vector):
+        tensors = torch.split(vector, [int(np.prod(shape)) for shape in shapes])
+        weights = {n: t.view(s) for n, t, s in zip(names, tensors, shapes, strict=True)}
+        return torch.func.functional_call(kl, weights, (obs,))
+
+    hessian = torch.autograd.functional.hessian(kl_at, flat)
+    product = trpo.fisher_vector_product(actor, obs, old, old_log_std, damping=0.1)
+    vector = torch.randn(flat.numel(), dtype=torch.float64)
+    torch.testing.assert_close(product(vector), hessian @ vector + 0.1 * vector)
+    assert torch.linalg.eigvalsh(hessian).min() > -1e-8, "the KL Hessian at theta_old is PSD"
+
+
+def test_line_search_never_accepts_a_step_over_the_kl_bound():
+    actor, obs = _tiny_actor("CartPole-v1")
+    with torch.no_grad():
+        old = actor.distribution(obs)
+    before = torch.nn.utils.parameters_to_vector(actor.parameters()).detach().clone()
+    huge = torch.ones_like(before) * 5.0
+    seen = []
+
+    def kl_fn():
+        value = trpo.mean_kl(actor, obs, old, None)
+        seen.append(value.item())
+        return value
+
+    accepted, _ = trpo.line_search(actor, huge, lambda: torch.tensor(float(len(seen))), kl_fn,
+                                   max_kl=1e-6, steps=5, ratio=0.5)
+    assert not accepted and len(seen) == 5 and min(seen) > 1e-6
+    torch.testing.assert_close(torch.nn.utils.parameters_to_vector(actor.parameters()), before)
+
+
+def test_line_search_shrinks_until_the_kl_bound_holds():
+    actor, obs = _tiny_actor("CartPole-v1")
+    with torch.no_grad():
+        old = actor.distribution(obs)
+    step = torch.ones_like(torch.nn.utils.parameters_to_vector(actor.parameters())) * 0.5
+    calls = iter(range(1, 100))
+    accepted, shrinks = trpo.line_search(
+        actor, step, lambda: torch.tensor(float(next(calls))),
+        lambda: trpo.mean_kl(actor, obs, old, None), max_kl=1e-3, steps=30, ratio=0.5,
+    )
+    assert accepted and shrinks > 0
+    assert trpo.mean_kl(actor, obs, old, None).item() <= 1e-3
+
+
+def test_line_search_refuses_a_step_that_does_not_improve_the_surrogate():
+    actor, _ = _tiny_actor("CartPole-v1")
+    before = torch.nn.utils.parameters_to_vector(actor.parameters()).detach().clone()
+    accepted, _ = trpo.line_search(actor, torch.ones_like(before) * 1e-4, lambda: torch.tensor(0.0),
+                                   lambda: torch.tensor(0.0), max_kl=1.0, steps=3, ratio=0.5)
+    assert not accepted
+    torch.testing.assert_close(torch.nn.utils.parameters_to_vector(actor.parameters()), before)
+
+
+def test_gae_against_a_hand_computed_case_with_truncation():
+    gamma, lam = 0.9, 0.5
+    # one env, four steps: the episode is truncated after step 1, terminated after step 3
+    rewards = torch.tensor([[1.0], [2.0], [3.0], [4.0]])
+    values = torch.tensor([[0.5], [0.6], [0.7], [0.8]])
+    next_values = torch.tensor([[0.6], [9.0], [0.8], [5.0]])  # 9.0: V(final obs) at truncation
+    terminated = torch.tensor([[0.0], [0.0], [0.0], [1.0]])
+    ended = torch.tensor([[0.0], [1.0], [0.0], [1.0]])
+    advantages, targets = trpo.gae(rewards, values, next_values, terminated, ended, gamma, lam)
+    d3 = 4.0 - 0.8  # terminated: no bootstrap
+    d2 = 3.0 + 0.9 * 0.8 - 0.7
+    d1 = 2.0 + 0.9 * 9.0 - 0.6  # truncated: bootstrap from the final observation
+    d0 = 1.0 + 0.9 * 0.6 - 0.5
+    a3, a2 = d3, d2 + gamma * lam * d3
+    a1 = d1  # the recursion stops at the episode boundary
+    a0 = d0 + gamma * lam * a1
+    torch.testing.assert_close(advantages, torch.tensor([[a0], [a1], [a2], [a3]]))
+    torch.testing.assert_close(targets, advantages + values)
+
+
+def test_gae_with_lambda_one_and_no_ends_is_the_discounted_return_minus_value():
+    rewards = torch.ones(5, 1)
+    zeros = torch.zeros(5, 1)
+    advantages, _ = trpo.gae(rewards, zeros, zeros, zeros, zeros, gamma=0.5, lam=1.0)
+    expected = torch.tensor([[1.9375], [1.875], [1.75], [1.5], [1.0]])
+    torch.testing.assert_close(advantages, expected)
+
+
+def test_a_short_seeded_run_improves_cartpole_and_repeats():
+    config = trpo.default_config("CartPole-v1", total_steps=20_480, seed=3)
+    first = trpo.train(config)
+    returns = [c["mean_return"] for c in first.curve if c["mean_return"] is not None]
+    assert np.mean(returns[-2:]) > 2 * np.mean(returns[:2])
+    again = trpo.train(config)
+    assert [c["mean_return"] for c in again.curve] == [c["mean_return"] for c in first.curve]
+    assert evaluate("CartPole-v1", first.policy(), episodes=10).mean > 100
+
+
+def test_observation_normalizer_tracks_mean_and_variance():
+    normalizer = trpo.ObservationNormalizer(2)
+    data = np.random.default_rng(0).normal([3.0, -1.0], [2.0, 0.5], size=(5000, 2))
+    for chunk in np.array_split(data, 7):
+        normalizer.update(chunk)
+    np.testing.assert_allclose(normalizer.mean.numpy(), data.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(normalizer.var.numpy(), data.var(0), rtol=1e-4)
+
+
+@pytest.mark.parametrize(("name", "value"), [("max_kl", 0.0), ("gamma", 1.5), ("num_envs", 0),
+                                             ("hidden", ())])
+def test_out_of_range_settings_are_refused(name, value):
+    with pytest.raises(OneshotError, match=name):
+        trpo.default_config("CartPole-v1", **{name: value})
+
+
+@pytest.fixture(scope="module")
+def small_expert(tmp_path_factory):
+    result = trpo.train(trpo.default_config("CartPole-v1", total_steps=4096))
+    path = tmp_path_factory.mktemp("expert") / "expert.pt"
+    trpo.save_expert(result, path, {"command": "test"})
+    return result, path
+
+
+def test_a_saved_expert_round_trips(small_expert):
+    result, path = small_expert
+    loaded = trpo.load_expert(path, "CartPole-v1")
+    obs = np.random.default_rng(0).normal(size=(20, 4)).astype(np.float32)
+    np.testing.assert_array_equal(loaded(obs), result.policy()(obs))
+    assert loaded.provenance["command"] == "test"
+
+
+def test_an_expert_of_another_env_is_refused(small_expert):
+    _, path = small_expert
+    with pytest.raises(OneshotError, match="is for CartPole-v1, not Pendulum-v1"):
+        trpo.load_expert(path, "Pendulum-v1")
+
+
+def test_a_tampered_checkpoint_is_refused(small_expert, tmp_path):
+    _, path = small_expert
+    record = torch.load(path, weights_only=True)
+    bad = tmp_path / "bad.pt"
+    weights = dict(record["state_dict"])
+    weights["actor.net.0.weight"] = weights["actor.net.0.weight"][:, :2]
+    save_checkpoint(bad, "trpo", "CartPole-v1", record["config"], weights, {})
+    with pytest.raises(OneshotError, match="has shape"):
+        trpo.load_expert(bad)
+    weights = dict(record["state_dict"])
+    weights["actor.net.0.weight"] = weights["actor.net.0.weight"] * float("nan")
+    save_checkpoint(bad, "trpo", "CartPole-v1", record["config"], weights, {})
+    with pytest.raises(OneshotError, match="NaN"):
+        trpo.load_expert(bad)
+    data = path.read_bytes()
+    bad.write_bytes(data[: len(data) // 3])
+    with pytest.raises(OneshotError, match="not a readable checkpoint"):
+        trpo.load_expert(bad)
+
+
+def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
+    import os
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, ("echo pwned",))
+
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "oneshot-policy", "payload": Payload()}, path)
+    with pytest.raises(OneshotError, match="not a readable checkpoint"):
+        trpo.load_expert(path)
