@@ -44,7 +44,7 @@ class BCResult:
     seconds: float = 0.0
 
     def policy(self, k: int = 0) -> GeneratorPolicy:
-        return export_policy(self.generator, k, self.data, env_spaces(self.config.env_id),
+        return export_policy(self.generator.export(k), self.data, env_spaces(self.config.env_id),
                              self.config.hidden)
 
 
@@ -70,7 +70,7 @@ def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, 
     data = prepare(demo)
     generator = StackedMLP([spaces.obs_dim, *config.hidden, spaces.act_dim], torch_generators)
     optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate)
-    batches = WindowBatches(len(demo), config.window, config.windows_per_update, stacked)
+    batches = WindowBatches(len(demo), config, stacked)
     result = BCResult(config, seeds, generator, data)
     record_every = max(1, config.samples // config.records)
     next_record, total, count = record_every, torch.zeros(len(stacked)), 0

@@ -199,24 +199,99 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     return summary
 
 
+# --- reproduce ------------------------------------------------------------------
+
+
+def _add_reproduce(parser: argparse.ArgumentParser) -> None:
+    from oneshot.reproduce import ENVIRONMENTS
+
+    parser.add_argument("--quick", action="store_true",
+                        help="the same pipeline at a small budget; results are marked quick")
+    parser.add_argument("--out", type=Path, help="output folder; an unfinished run resumes "
+                        "(default: reproduction, or reproduction-quick with --quick)")
+    parser.add_argument("--env", action="append", choices=list(ENVIRONMENTS),
+                        help="environment (repeatable; default: both)")
+    parser.add_argument("--retrain-expert", action="store_true",
+                        help="train a new TRPO expert and demonstration instead of the shipped")
+
+
+def _run_reproduce(args: argparse.Namespace) -> dict:
+    from oneshot import reproduce
+
+    budget = reproduce.QUICK if args.quick else reproduce.FULL
+    out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
+    if out.exists() and not out.is_dir():
+        raise OneshotError(f"--out {out} exists and is not a folder")
+    envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
+    results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
+                            progress=True)
+    print((out / "table1.md").read_text() + "\n" + (out / "table2.md").read_text())
+    print(f"results in {out / 'results.json'}")
+    return {"out": str(out), "quick": budget.quick,
+            "table1": {env: {m: row["mean"] for m, row in entry["methods"].items()}
+                       for env, entry in results["environments"].items()},
+            "table2_minutes": {env: {m: t["minutes_mean"] for m, t in entry["timing"].items()}
+                               for env, entry in results["environments"].items()}}
+
+
+# --- study --------------------------------------------------------------------
+
+
+def _add_study(parser: argparse.ArgumentParser) -> None:
+    from oneshot.study import VARIANTS
+
+    parser.add_argument("--out", type=Path, required=True,
+                        help="folder of per-variant results; an unfinished study resumes")
+    parser.add_argument("--env", action="append", choices=list(VARIANTS),
+                        help="environment to study (repeatable; default: all)")
+    parser.add_argument("--seeds", type=_positive_int, default=5,
+                        help="training seeds per variant (default: %(default)s)")
+
+
+def _run_study(args: argparse.Namespace) -> dict:
+    from oneshot.study import VARIANTS, run_study
+
+    rows = run_study(args.out, args.env or list(VARIANTS), seeds=args.seeds, progress=True)
+    for env_id, env_rows in rows.items():
+        for row in env_rows:
+            print(f"{env_id:12s} {row['name']:38s} mean {row['mean']:8.2f} "
+                  f"(seeds: {', '.join(f'{m:.1f}' for m in row['seed_means'])})")
+    return {env_id: [{k: row[k] for k in ("name", "mean", "seed_means", "train_seconds")}
+                     for row in env_rows] for env_id, env_rows in rows.items()}
+
+
 # --- bench --------------------------------------------------------------------
 
 
 def _add_bench(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("which", choices=["trpo"], help="what to measure")
+    parser.add_argument("which", choices=["trpo", "gan"], help="what to measure")
     parser.add_argument("--repeats", type=_positive_int, default=3,
                         help="runs per environment; the median is reported (default: %(default)s)")
+    parser.add_argument("--samples", type=_positive_int, default=10_000_000,
+                        help="gan: iterations per seed (default: %(default)s)")
 
 
 def _run_bench(args: argparse.Namespace) -> dict:
     from oneshot import bench
 
-    report = bench.bench_trpo(repeats=args.repeats, progress=True)
-    for env_id, row in report["environments"].items():
-        verdict = "meets" if row["meets_targets"] else "MISSES"
-        print(f"{env_id}: median {row['median_steps_per_second']} steps/s "
-              f"(target {row['target_steps_per_second']}), {row['median_seconds']} s, "
-              f"return {row['median_eval_mean']} (target {row['target_eval_mean']}): {verdict}")
+    if args.which == "trpo":
+        report = bench.bench_trpo(repeats=args.repeats, progress=True)
+        for env_id, row in report["environments"].items():
+            verdict = "meets" if row["meets_targets"] else "MISSES"
+            print(f"{env_id}: median {row['median_steps_per_second']} steps/s "
+                  f"(target {row['target_steps_per_second']}), {row['median_seconds']} s, "
+                  f"return {row['median_eval_mean']} (target {row['target_eval_mean']}): "
+                  f"{verdict}")
+        return report
+    report = bench.bench_gan(repeats=args.repeats, samples=args.samples, progress=True)
+    for env_id, entry in report["environments"].items():
+        row = entry["median"]
+        print(f"{env_id}: one seed {row['one_seed_seconds']} s, five seeds "
+              f"{row['five_seeds_seconds']} s for {args.samples:.0e} samples each; plain loop "
+              f"{row['plain_samples_per_second']} samples/s = {row['plain_seconds_extrapolated']} "
+              f"s (extrapolated); speed-up x{row['speedup_one_seed_vs_plain']} (one seed), "
+              f"x{row['speedup_five_seeds_vs_five_plain']} (five); return over five seeds "
+              f"{row['five_seeds_eval_mean']} (paper {bench.GAN_TARGETS[env_id]})")
     return report
 
 
@@ -230,20 +305,14 @@ def _check_output_dir(folder: Path, marker: str, overwrite: bool) -> None:
 # --- the table of subcommands -------------------------------------------------
 
 
-def _not_yet(name: str) -> Callable[[argparse.Namespace], dict]:
-    def run(args: argparse.Namespace) -> dict:
-        raise OneshotError(f"'{name}' is not available in this version of oneshot")
-
-    return run
-
-
 _COMMANDS: dict[str, tuple[str, Callable, Callable]] = {
     "expert": ("train a TRPO expert on an environment", _add_expert, _run_expert),
     "demo": ("record one expert episode as a demonstration", _add_demo, _run_demo),
     "imitate": ("train the paper's GAN (or BC) on one demonstration", _add_imitate,
                 _run_imitate),
     "evaluate": ("evaluate a policy over N seeded episodes", _add_evaluate, _run_evaluate),
-    "reproduce": ("reproduce the paper's Tables 1 and 2", lambda p: None, _not_yet("reproduce")),
+    "reproduce": ("reproduce the paper's Tables 1 and 2", _add_reproduce, _run_reproduce),
+    "study": ("run the study behind the GAN's defaults", _add_study, _run_study),
     "bench": ("measure speed and quality against the targets", _add_bench, _run_bench),
 }
 

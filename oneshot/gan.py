@@ -33,6 +33,7 @@ Work is counted in iterations = state-action samples processed by one update
 iterations is a definite budget.  K seeds train together (``oneshot.stacked``).
 """
 
+import itertools
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -52,6 +53,7 @@ from oneshot.windows import random_passes, window_indices
 
 GENERATOR_LOSSES = ("non-saturating", "saturating")
 DISCRETE_INPUTS = ("straight-through", "gumbel", "softmax")
+ORDERS = ("random", "sequential")
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,9 @@ class GANConfig:
     """'non-saturating' (eq. 4.3) or 'saturating' (eq. 4.2)."""
     discrete_input: str = "straight-through"
     """How G's discrete action enters D: 'straight-through', 'gumbel' or 'softmax'."""
+    order: str = "random"
+    """Window order: 'random' (a fresh permutation every pass, the paper's) or
+    'sequential' (k = 0, 1, 2, ... over and over, chapter 3's counter-example)."""
     records: int = 100
     """Points of the loss curves over the run."""
 
@@ -81,6 +86,8 @@ class GANConfig:
             raise OneshotError(f"generator_loss must be one of {GENERATOR_LOSSES}")
         if self.discrete_input not in DISCRETE_INPUTS:
             raise OneshotError(f"discrete_input must be one of {DISCRETE_INPUTS}")
+        if self.order not in ORDERS:
+            raise OneshotError(f"order must be one of {ORDERS}")
         for name in ("samples", "window", "windows_per_update", "records"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -193,9 +200,11 @@ class GANResult:
     samples: int = 0
     seconds: float = 0.0
 
-    def policy(self, k: int = 0) -> "GeneratorPolicy":
-        """The deterministic policy of the k-th seed."""
-        return export_policy(self.generator, k, self.data, env_spaces(self.config.env_id),
+    def policy(self, k: int = 0, snapshot: int | None = None) -> "GeneratorPolicy":
+        """The deterministic policy of the k-th seed, at the end or at a snapshot."""
+        weights = (self.generator.export(k) if snapshot is None
+                   else self.snapshots[snapshot]["generator"][k])
+        return export_policy(weights, self.data, env_spaces(self.config.env_id),
                              self.config.hidden)
 
 
@@ -214,6 +223,8 @@ ALIGN = 16
 class WindowBatches:
     """Per seed, batches of sub-demonstrations in a fresh random order every pass.
 
+    (Or, with ``order='sequential'``, in the episode's own order, cyclically.)
+
     Each batch is padded with weight-0 copies of its first pair to a multiple of
     16 samples.  Vectorised CPU kernels finish a tensor's last few elements
     with scalar code that rounds slightly differently; with every seed's slice a
@@ -221,10 +232,14 @@ class WindowBatches:
     same kernels as a run of seed k alone.
     """
 
-    def __init__(self, length: int, window: int, per_update: int, seeds: list[int]):
-        self.index = torch.as_tensor(window_indices(length, window))
-        self.per_update = per_update
-        self.streams = [random_passes(len(self.index), np.random.default_rng(s)) for s in seeds]
+    def __init__(self, length: int, config: GANConfig, seeds: list[int]):
+        self.index = torch.as_tensor(window_indices(length, config.window))
+        self.per_update = config.windows_per_update
+        count = len(self.index)
+        if config.order == "sequential":
+            self.streams = [itertools.cycle(range(count)) for _ in seeds]
+        else:
+            self.streams = [random_passes(count, np.random.default_rng(s)) for s in seeds]
 
     def next(self, size: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Timestep indices (K, padded size) of the next ``size`` pairs, and their weights."""
@@ -257,9 +272,11 @@ def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, 
     generator = StackedMLP([spaces.obs_dim, *config.hidden, spaces.act_dim], torch_generators)
     discriminator = StackedMLP([spaces.obs_dim + action_width, *config.hidden, 1],
                                torch_generators)
-    g_optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate)
-    d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.learning_rate)
-    batches = WindowBatches(len(demo), config.window, config.windows_per_update, stacked)
+    g_optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate,
+                                   foreach=True)
+    d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.learning_rate,
+                                   foreach=True)
+    batches = WindowBatches(len(demo), config, stacked)
     result = GANResult(config, seeds, generator, discriminator, data)
 
     record_every = max(1, config.samples // config.records)
@@ -275,21 +292,23 @@ def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, 
             next_snapshot += snapshot_every
         size = min(config.batch_size, config.samples - result.samples)
         index, weights = batches.next(size)
-        states, expert = data.states[index], data.expert_actions[index]
-
-        # the discriminator's step: expert pairs against G's pairs, on the same states
+        states = data.states[index]
+        # G's actions, computed once: detached for D's step, attached for G's own
+        # (G has not changed in between, so they are the same actions)
         fake = generated_actions(generator(states), spaces, config.discrete_input,
-                                 torch_generators).detach()
-        expert_logits = discriminator(torch.cat([states, expert], -1))
-        fake_logits = discriminator(torch.cat([states, fake], -1))
+                                 torch_generators)
+
+        # the discriminator's step: expert pairs against G's pairs, on the same
+        # states, in one forward pass over both halves
+        pairs = torch.cat([torch.cat([states, data.expert_actions[index]], -1),
+                           torch.cat([states, fake.detach()], -1)], dim=1)
+        expert_logits, fake_logits = discriminator(pairs).split(index.shape[1], dim=1)
         d_loss = discriminator_loss(expert_logits, fake_logits, weights)
         d_optimizer.zero_grad()
         d_loss.sum().backward()
         d_optimizer.step()
 
         # the generator's step, through the updated discriminator
-        fake = generated_actions(generator(states), spaces, config.discrete_input,
-                                 torch_generators)
         g_logits = discriminator(torch.cat([states, fake], -1))
         g_loss = generator_loss(g_logits, config.generator_loss, weights)
         g_optimizer.zero_grad()
@@ -332,6 +351,30 @@ def default_config(env_id: str, **overrides) -> GANConfig:
     return replace(GANConfig(env_id), **overrides)
 
 
+def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, env_id: str,
+                         observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """D(s, a), the probability that (s, a) is the expert's, for raw states and actions.
+
+    ``weights`` is one exported discriminator (a snapshot, or
+    ``result.discriminator.export(k)``); states are standardised and actions
+    encoded exactly as in training (chapter 4's heatmap of D).
+    """
+    spaces = env_spaces(env_id)
+    states = (torch.as_tensor(observations, dtype=torch.float32) - data.state_mean) / data.state_std
+    if spaces.discrete:
+        encoded = F.one_hot(torch.as_tensor(actions, dtype=torch.long), spaces.act_dim).float()
+    else:
+        encoded = to_unit(torch.as_tensor(actions, dtype=torch.float32), spaces)
+    network = mlp([spaces.obs_dim + encoded.shape[-1], *_hidden_sizes(weights), 1])
+    network.load_state_dict(weights)
+    with torch.inference_mode():
+        return torch.sigmoid(network(torch.cat([states, encoded], -1)))[..., 0].numpy()
+
+
+def _hidden_sizes(weights: dict[str, torch.Tensor]) -> list[int]:
+    return [weights[f"{2 * i}.weight"].shape[0] for i in range(len(weights) // 2 - 1)]
+
+
 # --- the learned policy ----------------------------------------------------------
 
 
@@ -365,11 +408,11 @@ class GeneratorPolicy:
         return (low + (np.tanh(raw.numpy()) + 1) / 2 * (high - low)).astype(np.float32)
 
 
-def export_policy(stacked: StackedMLP, k: int, data: DemoTensors, spaces: EnvSpaces,
+def export_policy(weights: dict[str, torch.Tensor], data: DemoTensors, spaces: EnvSpaces,
                   hidden: tuple[int, ...]) -> GeneratorPolicy:
-    """Slice k of a stacked generator as a standalone policy."""
+    """One exported generator (``StackedMLP.export(k)`` or a snapshot's) as a standalone policy."""
     generator = Generator(spaces, hidden)
-    generator.net.load_state_dict(stacked.export(k))
+    generator.net.load_state_dict(weights)
     generator.state_mean.copy_(data.state_mean)
     generator.state_std.copy_(data.state_std)
     return GeneratorPolicy(spaces, generator)

@@ -38,6 +38,9 @@ def test_evaluate_random_cartpole_prints_json_with_100_returns():
         (["evaluate", "--env", "CartPole-v1", "--policy", "missing.pt"], "missing.pt"),
         (["evaluate", "--policy", "random"], "--env"),
         (["nosuchcommand"], "invalid choice"),
+        (["reproduce", "--env", "Acrobot-v1"], "invalid choice"),
+        (["bench", "gan", "--samples", "0"], "positive integer"),
+        (["study", "--out", "x", "--seeds", "-3"], "positive integer"),
         ([], "COMMAND"),
     ],
 )
@@ -52,7 +55,8 @@ def test_bad_arguments_exit_2_with_one_line(args, words):
 def test_every_subcommand_has_help_and_json():
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {"expert", "demo", "imitate", "evaluate", "reproduce", "bench"}
+    assert set(commands) == {"expert", "demo", "imitate", "evaluate", "reproduce", "study",
+                             "bench"}
     for name, sub in commands.items():
         assert sub.description, name
         assert "--json" in sub.format_help(), name

@@ -1,0 +1,314 @@
+"""The paper's Tables 1 and 2, regenerated end to end (chapter 5; ``python -m oneshot reproduce``).
+
+Per environment the protocol is: the TRPO expert (the shipped one, or one
+retrained with ``retrain_expert``) and its single demonstration; the GAN and
+behavioural cloning trained on it for the budget, from several seeds; every
+policy, the expert included, scored over the evaluation episodes; and Table
+2's timing of 10^7 iterations, several runs each for TRPO and for the GAN.
+For TRPO an iteration is one environment step; 10^7 of them do not fit the
+time budget, so a shorter run is timed and extrapolated linearly, and the
+table says so and shows the measured throughput.
+
+Every unit of work (an expert, one method's training, one policy's
+evaluation, one timing run) is a JSON file under ``out/units`` written
+atomically when it finishes.  Started again with the same arguments, the
+run skips what is done; with other arguments, it refuses to mix them in.
+"""
+
+import csv
+import json
+import platform
+import subprocess
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from oneshot import bc, gan, shipped, trpo
+from oneshot.bench import machine
+from oneshot.demos import Demonstration, record_demonstration
+from oneshot.errors import OneshotError
+from oneshot.evaluate import evaluate
+from oneshot.files import atomic_path, write_json
+
+ENVIRONMENTS = ("Pendulum-v1", "CartPole-v1")
+METHODS = ("trpo", "gan", "bc")
+SCHEMA = "oneshot-reproduction/1"
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much work the protocol does; FULL is the paper's, QUICK a rehearsal."""
+
+    samples: int
+    """Iterations per seed for the GAN and BC policies of Table 1."""
+    seeds: int
+    episodes: int
+    """Evaluation episodes per policy."""
+    timing_runs: int
+    gan_timing_samples: int
+    """Iterations of one timed GAN run (Table 2); 10^7 in the full protocol."""
+    trpo_timing_steps: int
+    """Environment steps of one timed TRPO run, extrapolated to 10^7."""
+    quick: bool
+
+
+FULL = Budget(samples=10_000_000, seeds=5, episodes=100, timing_runs=3,
+              gan_timing_samples=10_000_000, trpo_timing_steps=200_000, quick=False)
+QUICK = Budget(samples=200_000, seeds=2, episodes=20, timing_runs=2,
+               gan_timing_samples=200_000, trpo_timing_steps=4_096, quick=True)
+TABLE2_ITERATIONS = 10_000_000
+
+
+def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
+        retrain_expert: bool = False, command: str = "", progress: bool = False) -> dict:
+    """Run (or resume) the protocol into ``out``; returns the results (see :func:`summarise`)."""
+    arguments = {"budget": asdict(budget), "envs": list(envs), "retrain_expert": retrain_expert}
+    _claim(out, arguments)
+    units = out / "units"
+    plan: list[tuple[str, Callable[[], dict]]] = []
+    for env_id in envs:
+        plan += _env_plan(out, units, env_id, budget, retrain_expert, progress)
+    for name, work in tqdm(plan, desc="reproduce", unit="unit", disable=not progress):
+        path = units / f"{name}.json"
+        if not path.exists():
+            write_json(path, work())
+    results = summarise(out, budget, envs, command)
+    write_json(out / "results.json", results)
+    write_tables(out, results)
+    return results
+
+
+def _claim(out: Path, arguments: dict) -> None:
+    """Record the arguments of a new run, or check that a resumed run has the same ones."""
+    manifest = out / "arguments.json"
+    if manifest.exists():
+        try:
+            previous = json.loads(manifest.read_text())
+        except ValueError:
+            raise OneshotError(f"{manifest} is not valid JSON; use another --out") from None
+        if previous != arguments:
+            raise OneshotError(f"{out} holds a run with other arguments ({manifest}); "
+                               "use another --out or the same arguments")
+    else:
+        write_json(manifest, arguments)
+
+
+def _env_plan(out: Path, units: Path, env_id: str, budget: Budget, retrain: bool,
+              progress: bool) -> list[tuple[str, Callable[[], dict]]]:
+    expert_file = out / "experts" / env_id / "expert.pt"
+
+    def expert():
+        if retrain:
+            return trpo.load_expert(expert_file, env_id)
+        return trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
+
+    def demo() -> Demonstration:
+        if retrain:
+            return Demonstration.load(out / "demos" / f"{env_id}.npz", env_id)
+        return Demonstration.load(shipped.demo_path(env_id), env_id)
+
+    plan = []
+    if retrain:
+        plan.append((f"{env_id}-expert", lambda: _retrain(env_id, out, expert_file, progress)))
+    plan.append((f"{env_id}-trpo-eval-seed0",
+                 lambda: _evaluation(env_id, expert(), budget, progress)))
+    for method in ("gan", "bc"):
+        plan.append((f"{env_id}-{method}-train",
+                     lambda m=method: _train(env_id, m, demo(), out, budget, progress)))
+        for seed in range(budget.seeds):
+            plan.append((f"{env_id}-{method}-eval-seed{seed}",
+                         lambda m=method, s=seed: _evaluation(
+                             env_id, gan.load_policy(_policy_file(out, env_id, m, s), env_id),
+                             budget, progress)))
+    for run_index in range(budget.timing_runs):
+        plan.append((f"{env_id}-trpo-timing-run{run_index}",
+                     lambda r=run_index: _time_trpo(env_id, r, budget, progress)))
+        plan.append((f"{env_id}-gan-timing-run{run_index}",
+                     lambda r=run_index: _time_gan(env_id, r, demo(), budget, progress)))
+    return plan
+
+
+def _policy_file(out: Path, env_id: str, method: str, seed: int) -> Path:
+    return out / "policies" / env_id / f"{method}_seed{seed}.pt"
+
+
+def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
+    result = trpo.train(trpo.default_config(env_id, seed=0), progress=progress)
+    trpo.save_expert(result, expert_file, {"command": "reproduce --retrain-expert"})
+    shipped_demo = Demonstration.load(shipped.demo_path(env_id), env_id)
+    demo = record_demonstration(env_id, result.policy(), shipped_demo.seed,
+                                {"policy": f"TRPO expert {expert_file}"})
+    demo.save(out / "demos" / f"{env_id}.npz")
+    return {"steps": result.steps, "seconds": result.seconds, "demo_seed": shipped_demo.seed,
+            "demo_return": demo.total_return}
+
+
+def _train(env_id: str, method: str, demo: Demonstration, out: Path, budget: Budget,
+           progress: bool) -> dict:
+    """All seeds of one method, trained together; each policy is saved atomically."""
+    config = gan.default_config(env_id, samples=budget.samples)
+    trainer = gan.train if method == "gan" else bc.train
+    result = trainer(config, demo, list(range(budget.seeds)), progress=progress)
+    for seed in range(budget.seeds):
+        gan.save_policy(result.policy(seed), _policy_file(out, env_id, method, seed), method,
+                        asdict(config), {"seed": seed, "demo_seed": demo.seed})
+    return {"method": method, "seeds": budget.seeds, "samples": result.samples,
+            "seconds": result.seconds, "config": asdict(config), "demo_seed": demo.seed,
+            "demo_return": demo.total_return}
+
+
+def _evaluation(env_id: str, policy, budget: Budget, progress: bool) -> dict:
+    return evaluate(env_id, policy, episodes=budget.episodes, progress=progress).summary()
+
+
+def _time_trpo(env_id: str, run_index: int, budget: Budget, progress: bool) -> dict:
+    config = trpo.default_config(env_id, seed=run_index, total_steps=budget.trpo_timing_steps)
+    result = trpo.train(config, progress=progress)
+    rate = result.steps / result.seconds
+    return {"method": "trpo", "run": run_index, "measured_iterations": result.steps,
+            "seconds": result.seconds, "iterations_per_second": rate,
+            "minutes_for_table2": TABLE2_ITERATIONS / rate / 60,
+            "extrapolated": result.steps != TABLE2_ITERATIONS}
+
+
+def _time_gan(env_id: str, run_index: int, demo: Demonstration, budget: Budget,
+              progress: bool) -> dict:
+    config = gan.default_config(env_id, samples=budget.gan_timing_samples)
+    result = gan.train(config, demo, [run_index], progress=progress)
+    rate = result.samples / result.seconds
+    return {"method": "gan", "run": run_index, "measured_iterations": result.samples,
+            "seconds": result.seconds, "iterations_per_second": rate,
+            "minutes_for_table2": TABLE2_ITERATIONS / rate / 60,
+            "extrapolated": result.samples != TABLE2_ITERATIONS}
+
+
+# --- the results file --------------------------------------------------------
+
+
+def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) -> dict:
+    """Collect the units into one results record (schema ``oneshot-reproduction/1``).
+
+    ``environments[env]["methods"][method]`` holds ``returns`` (per seed, per
+    episode), ``seed_means``, ``mean``, ``std_episodes`` (over all episodes,
+    as the paper reports), ``std_seeds``, ``ci95`` (bootstrap over seeds and
+    episodes) and ``train_minutes``; ``environments[env]["timing"][method]``
+    holds each timing run and the mean and std of the minutes for 10^7.
+    """
+    units = out / "units"
+    results = {"schema": SCHEMA, "quick": budget.quick, "budget": asdict(budget),
+               "provenance": provenance(command), "environments": {}}
+    for env_id in envs:
+        methods = {}
+        for method in METHODS:
+            seeds = 1 if method == "trpo" else budget.seeds
+            returns = [read_unit(units / f"{env_id}-{method}-eval-seed{s}.json")["returns"]
+                       for s in range(seeds)]
+            row = return_statistics(returns)
+            if method != "trpo":
+                trained = read_unit(units / f"{env_id}-{method}-train.json")
+                row["train_minutes"] = trained["seconds"] / 60
+                row["samples"] = trained["samples"]
+            methods[method] = row
+        timing = {}
+        for method in ("trpo", "gan"):
+            runs = [read_unit(units / f"{env_id}-{method}-timing-run{r}.json")
+                    for r in range(budget.timing_runs)]
+            minutes = [r["minutes_for_table2"] for r in runs]
+            timing[method] = {"runs": runs, "minutes_mean": float(np.mean(minutes)),
+                              "minutes_std": float(np.std(minutes)),
+                              "extrapolated": any(r["extrapolated"] for r in runs)}
+        results["environments"][env_id] = {"methods": methods, "timing": timing}
+    return results
+
+
+def return_statistics(returns: list[list[float]], resamples: int = 10_000) -> dict:
+    """Means and spreads of per-seed, per-episode returns, with a 95% bootstrap interval.
+
+    The interval resamples seeds, then episodes within each drawn seed, so
+    it reflects both sources of variation.
+    """
+    table = np.asarray(returns, dtype=float)
+    rng = np.random.default_rng(0)
+    seeds = rng.integers(0, table.shape[0], size=(resamples, table.shape[0]))
+    episodes = rng.integers(0, table.shape[1], size=(resamples, table.shape[0], table.shape[1]))
+    draws = table[seeds[..., None], episodes].mean(axis=(1, 2))
+    return {"returns": table.tolist(), "seed_means": table.mean(1).tolist(),
+            "mean": float(table.mean()), "std_episodes": float(table.std()),
+            "std_seeds": float(table.mean(1).std()),
+            "ci95": [float(np.percentile(draws, 2.5)), float(np.percentile(draws, 97.5))]}
+
+
+def read_unit(path: Path) -> dict:
+    """One finished unit; a missing or unreadable file is a clear error."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise OneshotError(f"{path}: unit missing or unreadable ({error})") from None
+
+
+def load_results(path: Path) -> dict:
+    """A results file, checked against the schema before use."""
+    record = read_unit(path)
+    if record.get("schema") != SCHEMA:
+        raise OneshotError(f"{path}: not a {SCHEMA} results file")
+    for env_id, entry in record.get("environments", {}).items():
+        for method in METHODS:
+            row = entry.get("methods", {}).get(method)
+            if not row or not np.isfinite(row.get("mean", np.nan)):
+                raise OneshotError(f"{path}: {env_id} lacks a finite result for {method}")
+    return record
+
+
+def provenance(command: str) -> dict:
+    """Where and how the numbers were made: commit, packages, machine, command."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                                text=True, check=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                    cwd=root, capture_output=True, text=True).stdout.strip())
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = "unknown", None
+    packages = {name: metadata.version(name) for name in
+                ("torch", "gymnasium", "numpy", "oneshot")}
+    return {"git_commit": commit, "git_dirty": dirty, "packages": packages,
+            "python": platform.python_version(), **machine(), "command": command,
+            "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+# --- the tables ----------------------------------------------------------------
+
+
+def write_tables(out: Path, results: dict) -> None:
+    """Tables 1 and 2 as CSV and Markdown beside the results."""
+    mark = " (quick)" if results["quick"] else ""
+    table1 = [["environment", "method", "mean", "std over episodes", "std over seeds",
+               "ci95 low", "ci95 high", "seeds", "episodes per seed"]]
+    table2 = [["environment", "method", "minutes for 1e7 iterations (mean)", "std", "runs",
+               "measured iterations per run", "iterations per second", "extrapolated"]]
+    for env_id, entry in results["environments"].items():
+        for method, row in entry["methods"].items():
+            table1.append([env_id, method, f"{row['mean']:.2f}", f"{row['std_episodes']:.2f}",
+                           f"{row['std_seeds']:.2f}", f"{row['ci95'][0]:.2f}",
+                           f"{row['ci95'][1]:.2f}", len(row["returns"]),
+                           len(row["returns"][0])])
+        for method, timing in entry["timing"].items():
+            rates = [r["iterations_per_second"] for r in timing["runs"]]
+            table2.append([env_id, method, f"{timing['minutes_mean']:.2f}",
+                           f"{timing['minutes_std']:.2f}", len(timing["runs"]),
+                           timing["runs"][0]["measured_iterations"], f"{np.mean(rates):.0f}",
+                           "yes" if timing["extrapolated"] else "no"])
+    for name, table, title in (("table1", table1, "Table 1: mean return" + mark),
+                               ("table2", table2, "Table 2: training minutes" + mark)):
+        with atomic_path(out / f"{name}.csv") as tmp, tmp.open("w", newline="") as handle:
+            csv.writer(handle).writerows(table)
+        lines = [f"# {title}", "", "| " + " | ".join(table[0]) + " |",
+                 "|" + " --- |" * len(table[0])]
+        lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in table[1:]]
+        with atomic_path(out / f"{name}.md") as tmp:
+            tmp.write_text("\n".join(lines) + "\n")

@@ -1,0 +1,153 @@
+"""The study behind the GAN's defaults: the choices the paper leaves open (chapter 4).
+
+The paper fixes the networks (2 x 32 units) and Adam's learning rate, and
+leaves open the window length m, the batch, the generator's loss, how a
+discrete action enters D, and which episode is the demonstration.  Each
+variant below changes one of these against a fixed base, and is trained for
+the full budget from five seeds, evaluated over the 100 evaluation episodes
+per seed.  ``python -m oneshot study --out DIR`` runs it; every finished
+variant is written atomically to its own file, so an interrupted study
+resumes where it stopped, and a variant whose settings changed is refused
+rather than mixed in.
+"""
+
+import json
+import re
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from oneshot import bc, gan, shipped, trpo
+from oneshot.demos import Demonstration, record_demonstration
+from oneshot.errors import OneshotError
+from oneshot.evaluate import evaluate
+from oneshot.files import write_json
+
+BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
+        "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
+"""The reference point every variant changes one thing of."""
+
+PAPER = {"CartPole-v1": "317.97 ± 174.06", "Pendulum-v1": "-313.35 ± 137.58"}
+"""The paper's Table 1, the proposed model's mean return over 100 episodes."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of the study: a method, its settings, and the demonstration it learns from."""
+
+    name: str
+    method: str = "gan"
+    changes: dict = field(default_factory=dict)
+    demo_seed: int | None = None
+    """reset seed of a demonstration recorded from the shipped expert; None: the shipped one."""
+
+    def spec(self, env_id: str, seeds: int) -> dict:
+        return {"env": env_id, "name": self.name, "method": self.method, "seeds": seeds,
+                "settings": {**BASE, **self.changes}, "demo_seed": self.demo_seed}
+
+
+SHARED = [
+    Variant("base"),
+    Variant("saturating G loss (eq. 4.2)", changes={"generator_loss": "saturating"}),
+    Variant("m = 25, 16 windows per update", changes={"window": 25, "windows_per_update": 16}),
+    Variant("m = 100, 4 windows per update", changes={"window": 100, "windows_per_update": 4}),
+    Variant("16 windows per update (batch 800)", changes={"windows_per_update": 16}),
+    Variant("budget 10^6", changes={"samples": 1_000_000}),
+    Variant("behavioural cloning", method="bc"),
+]
+VARIANTS = {
+    "CartPole-v1": [
+        SHARED[0],
+        Variant("Gumbel-softmax action into D", changes={"discrete_input": "gumbel"}),
+        Variant("softmax action into D (shortcut)", changes={"discrete_input": "softmax"}),
+        *SHARED[1:],
+    ],
+    "Pendulum-v1": [
+        *SHARED,
+        Variant("demonstration from reset(seed=0)", demo_seed=0),
+        Variant("demonstration from reset(seed=2)", demo_seed=2),
+    ],
+}
+
+
+def study_demonstration(env_id: str, demo_seed: int | None) -> Demonstration:
+    """The shipped demonstration, or one recorded from the shipped expert at ``demo_seed``."""
+    if demo_seed is None:
+        return Demonstration.load(shipped.demo_path(env_id), env_id=env_id)
+    expert = trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
+    return record_demonstration(env_id, expert, demo_seed)
+
+
+def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = False) -> dict:
+    """Train ``variant`` from seeds 0..seeds-1 and evaluate every policy."""
+    spec = variant.spec(env_id, seeds)
+    demo = study_demonstration(env_id, variant.demo_seed)
+    config = gan.default_config(env_id, **spec["settings"])
+    trainer = gan.train if variant.method == "gan" else bc.train
+    result = trainer(config, demo, list(range(seeds)), progress=progress)
+    returns, agreement = [], []
+    for k in range(seeds):
+        policy = result.policy(k)
+        returns.append(evaluate(env_id, policy).returns.tolist())
+        acted = policy(demo.observations)
+        agreement.append(float(np.mean(acted == demo.actions)) if demo.actions.ndim == 1
+                         else float(np.mean(np.abs(acted - demo.actions))))
+    seed_means = [float(np.mean(r)) for r in returns]
+    return {
+        **spec, "config": asdict(config), "demo_return": demo.total_return,
+        "train_seconds": round(result.seconds, 2), "returns": returns,
+        "seed_means": seed_means, "mean": float(np.mean(seed_means)),
+        "std_across_seeds": float(np.std(seed_means)),
+        "std_across_episodes": float(np.std(np.concatenate(returns))),
+        "demo_fit": agreement,
+        "demo_fit_meaning": ("share of the demonstration's actions reproduced" if
+                             demo.actions.ndim == 1 else
+                             "mean absolute torque error on the demonstration's states"),
+    }
+
+
+def run_study(out: Path, env_ids: list[str], seeds: int = 5, progress: bool = False) -> dict:
+    """Every variant of ``env_ids``, resumable; returns {env: [row, ...]} in study order."""
+    rows: dict[str, list[dict]] = {}
+    todo = [(env_id, v) for env_id in env_ids for v in VARIANTS[env_id]]
+    for env_id, variant in tqdm(todo, desc="study", disable=not progress):
+        path = out / env_id / f"{_slug(variant.name)}.json"
+        spec = variant.spec(env_id, seeds)
+        if path.exists():
+            row = read_row(path)
+            if {key: row.get(key) for key in spec} != spec:
+                raise OneshotError(f"{path} was made with other settings; use another --out")
+        else:
+            start = time.perf_counter()
+            row = run_variant(env_id, variant, seeds, progress)
+            row["wall_seconds"] = round(time.perf_counter() - start, 1)
+            write_json(path, row)
+            row = read_row(path)  # the same record as a resumed run reads
+        rows.setdefault(env_id, []).append(row)
+    return rows
+
+
+def read_row(path: Path) -> dict:
+    """One finished variant, checked to be a JSON object with returns."""
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise OneshotError(f"{path}: not a readable study result ({error})") from None
+    if not isinstance(row, dict) or "returns" not in row:
+        raise OneshotError(f"{path}: not a study result")
+    return row
+
+
+def load_study(folder: Path) -> dict[str, list[dict]]:
+    """The committed study, in study order, for the chapter's tables."""
+    rows = {}
+    for env_id, variants in VARIANTS.items():
+        rows[env_id] = [read_row(folder / env_id / f"{_slug(v.name)}.json") for v in variants]
+    return rows
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-")
