@@ -7,6 +7,7 @@ parts:
     chapters:
       - file: book/01_mdp
       - file: book/02_trpo
+      - file: book/03_windows
   - caption: Back matter
     chapters:
       - file: book/references

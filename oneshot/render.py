@@ -180,7 +180,7 @@ def episode_explorer(episode: RenderedEpisode, state_labels: Sequence[str], acti
 
     def redraw(change=None) -> None:
         explorer_view(episode, slider.value, state_labels, action_label, fig=fig)
-        image.value = _png(fig)
+        image.value = figure_png(fig)
 
     redraw()
     plt.close(fig)
@@ -230,7 +230,7 @@ def start_state_explorer(
 
     def redraw(change=None) -> None:
         fig = comparison_filmstrip(env_id, policies, slider.value, steps)
-        image.value = _png(fig)
+        image.value = figure_png(fig)
         plt.close(fig)
 
     redraw()
@@ -238,7 +238,7 @@ def start_state_explorer(
     return widgets.VBox([slider, image])
 
 
-def _png(fig: Figure, dpi: int = 80) -> bytes:
+def figure_png(fig: Figure, dpi: int = 80) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     return buffer.getvalue()

@@ -1,0 +1,219 @@
+"""The book's figures that are more than a line of matplotlib (chapters 3 and 4).
+
+Each function draws from results the package computed; none trains or
+evaluates anything itself.  Widgets draw to a PNG held by an ``Image``
+widget, as in ``oneshot.render``, so a saved notebook carries the picture.
+"""
+
+from collections.abc import Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from oneshot.demos import Demonstration
+from oneshot.gan import DemoTensors, discriminator_output
+from oneshot.policies import Policy
+from oneshot.render import figure_png
+from oneshot.windows import window_count
+
+
+def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str],
+                action_label: str, fig: Figure | None = None) -> Figure:
+    """The demonstration's states and actions over t, with window tau_k of length m shaded.
+
+    Chapter 3, eq. (3.1): tau_k holds the pairs t = k, ..., k+m-1.
+    """
+    count = window_count(len(demo), m)
+    if not 0 <= k < count:
+        raise ValueError(f"k={k} is outside 0..{count - 1} for m={m}")
+    fig = fig or plt.figure(figsize=(9, 3.2), layout="constrained")
+    fig.clear()
+    states_ax, action_ax = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
+    steps = np.arange(len(demo))
+    for column, label in enumerate(state_labels):
+        states_ax.plot(steps, demo.observations[:, column], label=label, lw=1.1)
+    actions = np.reshape(demo.actions, (len(demo), -1))[:, 0]
+    action_ax.step(steps, actions, where="post", color="tab:red", lw=1.1)
+    for ax in (states_ax, action_ax):
+        ax.axvspan(k - 0.5, k + m - 0.5, color="gold", alpha=0.35, lw=0)
+        ax.tick_params(labelsize=8)
+    states_ax.legend(fontsize=8, loc="upper right", ncol=len(state_labels))
+    states_ax.set_ylabel("state", fontsize=9)
+    states_ax.set_title(f"window $\\tau_{{{k}}}$ with m = {m}: pairs t = {k} .. {k + m - 1} "
+                        f"(one of T - m + 1 = {count})", fontsize=9)
+    action_ax.set_ylabel(action_label, fontsize=9)
+    action_ax.set_xlabel("timestep t", fontsize=9)
+    return fig
+
+
+def window_explorer(demo: Demonstration, state_labels: Sequence[str], action_label: str,
+                    m: int = 50):
+    """Sliders for m and k driving :func:`plot_window` (live Jupyter).
+
+    k's range follows m, since there are T - m + 1 windows.
+    """
+    import ipywidgets as widgets
+
+    length = len(demo)
+    m_slider = widgets.IntSlider(value=m, min=1, max=length, description="m",
+                                 continuous_update=False, layout=widgets.Layout(width="60%"))
+    k_slider = widgets.IntSlider(value=0, min=0, max=length - m, description="k",
+                                 continuous_update=False, layout=widgets.Layout(width="60%"))
+    image = widgets.Image(format="png")
+    fig = plt.figure(figsize=(9, 3.2), layout="constrained")
+
+    def redraw(change=None) -> None:
+        k_slider.max = length - m_slider.value
+        plot_window(demo, m_slider.value, min(k_slider.value, k_slider.max), state_labels,
+                    action_label, fig=fig)
+        image.value = figure_png(fig)
+
+    redraw()
+    plt.close(fig)
+    m_slider.observe(redraw, names="value")
+    k_slider.observe(redraw, names="value")
+    return widgets.VBox([m_slider, k_slider, image])
+
+
+def window_small_multiples(demo: Demonstration, windows: Sequence[tuple[int, int]],
+                           state_labels: Sequence[str], action_label: str) -> Figure:
+    """:func:`plot_window` for several (m, k), one row each: the explorer's static form."""
+    fig = plt.figure(figsize=(9, 2.6 * len(windows)), layout="constrained")
+    for sub_fig, (m, k) in zip(fig.subfigures(len(windows), 1), windows, strict=True):
+        plot_window(demo, m, k, state_labels, action_label, fig=sub_fig)
+    return fig
+
+
+def loss_curves(curves: list[dict], title: str) -> Figure:
+    """A GAN run's record (``GANResult.curves``): the two losses and D's two mean outputs.
+
+    Chapter 4: D's loss is -L of eq. (4.1); at the game's equilibrium D
+    outputs 1/2 everywhere, so both of its outputs meet at 0.5, and D's loss
+    at 2 log 2 = 1.386.
+    """
+    samples = [point["samples"] for point in curves]
+    fig, (loss_ax, output_ax) = plt.subplots(1, 2, figsize=(11, 3.2), layout="constrained")
+    seeds = len(curves[0]["d_loss"])
+    for k in range(seeds):
+        alpha = 0.9 if seeds == 1 else 0.5
+        loss_ax.plot(samples, [p["d_loss"][k] for p in curves], color="tab:blue", alpha=alpha,
+                     lw=1, label="D's loss" if k == 0 else None)
+        loss_ax.plot(samples, [p["g_loss"][k] for p in curves], color="tab:orange", alpha=alpha,
+                     lw=1, label="G's loss" if k == 0 else None)
+        output_ax.plot(samples, [p["d_expert"][k] for p in curves], color="tab:green",
+                       alpha=alpha, lw=1, label="D(s, expert action)" if k == 0 else None)
+        output_ax.plot(samples, [p["d_generated"][k] for p in curves], color="tab:red",
+                       alpha=alpha, lw=1, label="D(s, G(s))" if k == 0 else None)
+    loss_ax.axhline(2 * np.log(2), color="gray", lw=0.8, ls="--")
+    output_ax.axhline(0.5, color="gray", lw=0.8, ls="--")
+    for ax, label in ((loss_ax, "loss"), (output_ax, "mean output of D")):
+        ax.set_xlabel("iterations (state-action samples)", fontsize=9)
+        ax.set_ylabel(label, fontsize=9)
+        ax.legend(fontsize=8)
+        ax.tick_params(labelsize=8)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demonstration,
+                            velocity: float = 0.0, band: float = 1.0, k: int = 0) -> str:
+    """D over Pendulum's angle and torque at angular velocity ``velocity``, through training.
+
+    One frame per snapshot of seed k (``oneshot.gan.train(..., snapshots=N)``);
+    the expert's pairs whose angular velocity lies within ``band`` of
+    ``velocity`` are drawn on top.  Returns playable HTML (``to_jshtml``).
+    """
+    from matplotlib import animation
+
+    angles = np.linspace(-np.pi, np.pi, 121)
+    torques = np.linspace(-2.0, 2.0, 81)
+    grid_angle, grid_torque = np.meshgrid(angles, torques)
+    observations = np.stack([np.cos(grid_angle), np.sin(grid_angle),
+                             np.full_like(grid_angle, velocity)], -1).astype(np.float32)
+    actions = grid_torque[..., None].astype(np.float32)
+    maps = [discriminator_output(s["discriminator"][k], data, demo.env_id, observations, actions)
+            for s in snapshots]
+    demo_angle = np.arctan2(demo.observations[:, 1], demo.observations[:, 0])
+    near = np.abs(demo.observations[:, 2] - velocity) <= band
+
+    fig, ax = plt.subplots(figsize=(6, 3.4), layout="constrained")
+    image = ax.imshow(maps[0], origin="lower", aspect="auto", cmap="RdBu", vmin=0, vmax=1,
+                      extent=(-180, 180, -2, 2))
+    ax.scatter(np.degrees(demo_angle[near]), demo.actions[near, 0], s=9, c="black",
+               label=f"expert pairs with |angular velocity - {velocity:g}| <= {band:g}")
+    fig.colorbar(image, ax=ax, label="D(s, a)")
+    ax.set_xlabel("pole angle (degrees, 0 = upright)")
+    ax.set_ylabel("torque")
+    ax.legend(fontsize=7, loc="lower left")
+    title = ax.set_title("", fontsize=9)
+
+    def show(i: int):
+        image.set_data(maps[i])
+        title.set_text(f"D after {snapshots[i]['samples']:,} iterations")
+        return image, title
+
+    show(0)
+    movie = animation.FuncAnimation(fig, show, frames=len(maps), interval=400)
+    html = movie.to_jshtml(default_mode="once")
+    plt.close(fig)
+    return html
+
+
+def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
+                       dims: tuple[int, int], dim_labels: tuple[str, str],
+                       angle_from: tuple[int, int] | None = None) -> Figure:
+    """States visited by policies (one panel each) against the demonstration's states.
+
+    ``dims`` picks two observation columns; with ``angle_from=(cos, sin)``
+    the first axis is the angle recovered from those two columns instead.
+    """
+    def project(observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if angle_from is None:
+            return observations[:, dims[0]], observations[:, dims[1]]
+        cos, sin = angle_from
+        return np.degrees(np.arctan2(observations[:, sin], observations[:, cos])), \
+            observations[:, dims[1]]
+
+    fig, axes = plt.subplots(1, len(visited), figsize=(4.2 * len(visited), 3.4),
+                             squeeze=False, sharex=True, sharey=True, layout="constrained")
+    demo_x, demo_y = project(demo.observations)
+    for ax, (name, observations) in zip(axes[0], visited.items(), strict=True):
+        x, y = project(observations)
+        ax.scatter(x, y, s=2, alpha=0.25, color="tab:orange", label=f"{name}: visited")
+        ax.plot(demo_x, demo_y, color="black", lw=1.2, label="the demonstration")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(dim_labels[0], fontsize=9)
+        ax.legend(fontsize=7, loc="upper right", markerscale=4)
+    axes[0, 0].set_ylabel(dim_labels[1], fontsize=9)
+    return fig
+
+
+def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy],
+                          start_seeds: Sequence[int], steps: Sequence[int]):
+    """Pick a GAN training seed and a start state; redraws the Figure 3/4 layout (live Jupyter).
+
+    ``learned`` maps a training seed to its policy; each view is
+    ``oneshot.render.comparison_filmstrip`` of the expert against that policy.
+    """
+    import ipywidgets as widgets
+
+    from oneshot.render import comparison_filmstrip
+
+    training = widgets.SelectionSlider(options=list(learned), description="GAN seed",
+                                       continuous_update=False)
+    start = widgets.SelectionSlider(options=list(start_seeds), description="reset seed",
+                                    continuous_update=False)
+    image = widgets.Image(format="png")
+
+    def redraw(change=None) -> None:
+        fig = comparison_filmstrip(env_id, {"TRPO expert": expert,
+                                            f"GAN, seed {training.value}": learned[training.value]},
+                                   start.value, steps)
+        image.value = figure_png(fig)
+        plt.close(fig)
+
+    redraw()
+    training.observe(redraw, names="value")
+    start.observe(redraw, names="value")
+    return widgets.VBox([training, start, image])
