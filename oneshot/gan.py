@@ -73,7 +73,7 @@ class GANConfig:
     """Hidden layers of G and D (the paper's 2 x 32)."""
     generator_loss: str = "non-saturating"
     """'non-saturating' (eq. 4.3) or 'saturating' (eq. 4.2)."""
-    discrete_input: str = "straight-through"
+    discrete_input: str = "gumbel"
     """How G's discrete action enters D: 'straight-through', 'gumbel' or 'softmax'."""
     order: str = "random"
     """Window order: 'random' (a fresh permutation every pass, the paper's) or

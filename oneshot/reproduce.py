@@ -73,6 +73,8 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
     plan: list[tuple[str, Callable[[], dict]]] = []
     for env_id in envs:
         plan += _env_plan(out, units, env_id, budget, retrain_expert, progress)
+    # the timing runs last, so that a run can be resumed on a quiet machine for them
+    plan.sort(key=lambda unit: "-timing-" in unit[0])
     for name, work in tqdm(plan, desc="reproduce", unit="unit", disable=not progress):
         path = units / f"{name}.json"
         if not path.exists():
@@ -270,13 +272,14 @@ def provenance(command: str) -> dict:
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                                 text=True, check=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                    cwd=root, capture_output=True, text=True).stdout.strip())
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                cwd=root, capture_output=True, text=True).stdout
+        modified = [line[3:] for line in status.splitlines()]
     except (OSError, subprocess.CalledProcessError):
-        commit, dirty = "unknown", None
+        commit, modified = "unknown", None
     packages = {name: metadata.version(name) for name in
                 ("torch", "gymnasium", "numpy", "oneshot")}
-    return {"git_commit": commit, "git_dirty": dirty, "packages": packages,
+    return {"git_commit": commit, "git_modified_files": modified, "packages": packages,
             "python": platform.python_version(), **machine(), "command": command,
             "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 
