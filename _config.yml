@@ -17,14 +17,11 @@ exclude_patterns:
   - "**.ipynb_checkpoints"
 
 execute:
-  # Notebooks are committed executed; the build re-executes them into its own
-  # cache and stops on the first error, so a broken chapter fails the build.
-  execute_notebooks: cache
-  timeout: 900
-  allow_errors: false
-  raise_on_error: true
-  # Any stray stderr line (a library warning, a progress bar) is a build error.
-  stderr_output: error
+  # The site shows the notebooks exactly as committed: executed, with their
+  # outputs, which nbval (pytest) re-executes and compares, so what a reader
+  # sees is what the tests verified. Re-execute a chapter after changing the
+  # code it runs: python -m oneshot execute book/NAME.ipynb
+  execute_notebooks: "off"
 
 parse:
   myst_enable_extensions:
@@ -39,8 +36,34 @@ bibtex_bibfiles:
 html:
   use_multitoc_numbering: true
   home_page_in_navbar: true
+  favicon: book/_static/favicon.png
+  # The theme's download button (on by default) offers each chapter's .ipynb;
+  # tests/test_site.py checks that it does.
 
 sphinx:
+  # site_fixes: see its docstring (a duplicated inline script of Sphinx 7 that
+  # raised a page error, and a Font Awesome CDN link in matplotlib animations).
+  local_extensions:
+    site_fixes: book/_ext
   config:
     bibtex_reference_style: author_year
     html_show_copyright: true
+    # The site is self-contained: everything a page loads is served from
+    # _static, never from a CDN (book/_static/thirdparty/README.txt says where
+    # each file comes from). Only this folder's site.css is a stylesheet of
+    # every page; the rest is loaded by the settings below.
+    html_static_path: [book/_static]
+    html_css_files: [site.css]
+    mathjax_path: thirdparty/mathjax/tex-mml-chtml.js
+    nb_ipywidgets_js:
+      thirdparty/requirejs/require.js: {}
+      widgets-setup.js: {}
+      thirdparty/html-manager/embed-amd.js: {}
+    # Cells that display(Markdown(...)) a table: CommonMark, myst-nb's default
+    # for such outputs, has no tables and showed the pipes as text. MyST has
+    # GFM tables and the book's dollar math.
+    nb_render_markdown_format: myst
+    # pydata-sphinx-theme reads the initial light/dark mode from here; left
+    # unset, its script logs "Got invalid theme mode" on a first visit.
+    html_context:
+      default_mode: auto
