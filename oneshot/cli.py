@@ -260,6 +260,30 @@ def _run_study(args: argparse.Namespace) -> dict:
                      for row in env_rows] for env_id, env_rows in rows.items()}
 
 
+# --- execute ------------------------------------------------------------------
+
+
+def _add_execute(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("notebooks", type=Path, nargs="+", help="chapters to execute in place")
+
+
+def _run_execute(args: argparse.Namespace) -> dict:
+    import subprocess
+
+    from oneshot.numerics import portable_environment
+
+    for notebook in args.notebooks:
+        if notebook.suffix != ".ipynb" or not notebook.is_file():
+            raise OneshotError(f"{notebook} is not a notebook file")
+    for notebook in args.notebooks:
+        command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
+                   "--inplace", "--ExecutePreprocessor.timeout=900", str(notebook)]
+        if subprocess.run(command, env=portable_environment()).returncode != 0:
+            raise OneshotError(f"{notebook} failed to execute; its file is unchanged")
+        print(f"executed {notebook}")
+    return {"executed": [str(n) for n in args.notebooks]}
+
+
 # --- bench --------------------------------------------------------------------
 
 
@@ -312,6 +336,8 @@ _COMMANDS: dict[str, tuple[str, Callable, Callable]] = {
                 _run_imitate),
     "evaluate": ("evaluate a policy over N seeded episodes", _add_evaluate, _run_evaluate),
     "reproduce": ("reproduce the paper's Tables 1 and 2", _add_reproduce, _run_reproduce),
+    "execute": ("execute chapters in place under the portable numerics of the tests",
+                _add_execute, _run_execute),
     "study": ("run the study behind the GAN's defaults", _add_study, _run_study),
     "bench": ("measure speed and quality against the targets", _add_bench, _run_bench),
 }

@@ -56,7 +56,7 @@ def test_every_subcommand_has_help_and_json():
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
     assert set(commands) == {"expert", "demo", "imitate", "evaluate", "reproduce", "study",
-                             "bench"}
+                             "execute", "bench"}
     for name, sub in commands.items():
         assert sub.description, name
         assert "--json" in sub.format_help(), name
