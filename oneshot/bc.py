@@ -16,13 +16,14 @@ from dataclasses import dataclass, field
 import torch
 from tqdm.auto import tqdm
 
-from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces, seed_everything
 from oneshot.gan import (
+    Demonstrations,
     DemoTensors,
     GANConfig,
     GeneratorPolicy,
     WindowBatches,
+    as_list,
     batch_mean,
     check_demo,
     export_policy,
@@ -58,7 +59,7 @@ def supervised_loss(raw: torch.Tensor, expert: torch.Tensor, discrete: bool,
     return batch_mean(per_sample, weights)
 
 
-def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, ...] = (0,),
+def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int, ...] = (0,),
           progress: bool = False) -> BCResult:
     """Clone ``demo`` with one generator per seed, all K at once; GAN-only settings are unused."""
     check_demo(config, demo)
@@ -70,7 +71,7 @@ def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, 
     data = prepare(demo)
     generator = StackedMLP([spaces.obs_dim, *config.hidden, spaces.act_dim], torch_generators)
     optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate)
-    batches = WindowBatches(len(demo), config, stacked)
+    batches = WindowBatches([len(d) for d in as_list(demo)], config, stacked)
     result = BCResult(config, seeds, generator, data)
     record_every = max(1, config.samples // config.records)
     next_record, total, count = record_every, torch.zeros(len(stacked)), 0

@@ -35,6 +35,7 @@ iterations is a definite budget.  K seeds train together (``oneshot.stacked``).
 
 import itertools
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -115,15 +116,29 @@ class DemoTensors:
     state_std: torch.Tensor
 
 
-def prepare(demo: Demonstration) -> DemoTensors:
-    """Standardise the states (the networks' inputs) and encode the expert's actions."""
-    spaces = env_spaces(demo.env_id)
-    states = torch.as_tensor(demo.observations)
+Demonstrations = Demonstration | Sequence[Demonstration]
+"""One demonstration, the paper's setting, or several (chapter 6: mirror images, more episodes)."""
+
+
+def as_list(demos: Demonstrations) -> list[Demonstration]:
+    return [demos] if isinstance(demos, Demonstration) else list(demos)
+
+
+def prepare(demos: Demonstrations) -> DemoTensors:
+    """Standardise the states (the networks' inputs) and encode the expert's actions.
+
+    Several demonstrations are laid end to end, in order; windows never
+    cross from one to the next (:class:`WindowBatches`).
+    """
+    demos = as_list(demos)
+    spaces = env_spaces(demos[0].env_id)
+    states = torch.as_tensor(np.concatenate([demo.observations for demo in demos]))
+    raw_actions = torch.as_tensor(np.concatenate([demo.actions for demo in demos]))
     mean, std = states.mean(0), states.std(0, unbiased=False) + 1e-6
     if spaces.discrete:
-        actions = F.one_hot(torch.as_tensor(demo.actions), spaces.act_dim).float()
+        actions = F.one_hot(raw_actions, spaces.act_dim).float()
     else:
-        actions = to_unit(torch.as_tensor(demo.actions), spaces)
+        actions = to_unit(raw_actions, spaces)
     return DemoTensors((states - mean) / std, actions, mean, std)
 
 
@@ -208,12 +223,17 @@ class GANResult:
                              self.config.hidden)
 
 
-def check_demo(config: GANConfig, demo: Demonstration) -> None:
-    if demo.env_id != config.env_id:
-        raise OneshotError(f"the demonstration is for {demo.env_id}, not {config.env_id}")
-    if config.window > len(demo):
-        raise OneshotError(
-            f"window m={config.window} is longer than the demonstration (T={len(demo)})")
+def check_demo(config: GANConfig, demos: Demonstrations) -> None:
+    """A clear error unless every demonstration is of the config's env and holds a window."""
+    demos = as_list(demos)
+    if not demos:
+        raise OneshotError("no demonstration to learn from")
+    for demo in demos:
+        if demo.env_id != config.env_id:
+            raise OneshotError(f"the demonstration is for {demo.env_id}, not {config.env_id}")
+        if config.window > len(demo):
+            raise OneshotError(
+                f"window m={config.window} is longer than the demonstration (T={len(demo)})")
 
 
 ALIGN = 16
@@ -232,8 +252,11 @@ class WindowBatches:
     same kernels as a run of seed k alone.
     """
 
-    def __init__(self, length: int, config: GANConfig, seeds: list[int]):
-        self.index = torch.as_tensor(window_indices(length, config.window))
+    def __init__(self, lengths: list[int], config: GANConfig, seeds: list[int]):
+        offsets = np.cumsum([0, *lengths[:-1]])
+        self.index = torch.as_tensor(np.concatenate([
+            window_indices(length, config.window) + offset
+            for length, offset in zip(lengths, offsets, strict=True)]))
         self.per_update = config.windows_per_update
         count = len(self.index)
         if config.order == "sequential":
@@ -253,7 +276,7 @@ class WindowBatches:
         return index, weights
 
 
-def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, ...] = (0,),
+def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int, ...] = (0,),
           progress: bool = False, snapshots: int = 0) -> GANResult:
     """Train one generator and discriminator per seed on ``demo``, all K at once.
 
@@ -276,7 +299,7 @@ def train(config: GANConfig, demo: Demonstration, seeds: list[int] | tuple[int, 
                                    foreach=True)
     d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.learning_rate,
                                    foreach=True)
-    batches = WindowBatches(len(demo), config, stacked)
+    batches = WindowBatches([len(d) for d in as_list(demo)], config, stacked)
     result = GANResult(config, seeds, generator, discriminator, data)
 
     record_every = max(1, config.samples // config.records)

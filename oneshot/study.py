@@ -25,6 +25,7 @@ from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
 from oneshot.files import write_json
+from oneshot.symmetry import augment, mirror
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
@@ -43,10 +44,13 @@ class Variant:
     changes: dict = field(default_factory=dict)
     demo_seed: int | None = None
     """reset seed of a demonstration recorded from the shipped expert; None: the shipped one."""
+    mirrored: bool = False
+    """Add the demonstration's mirror image (``oneshot.symmetry``): beyond the paper."""
 
     def spec(self, env_id: str, seeds: int) -> dict:
         return {"env": env_id, "name": self.name, "method": self.method, "seeds": seeds,
-                "settings": {**BASE, **self.changes}, "demo_seed": self.demo_seed}
+                "settings": {**BASE, **self.changes}, "demo_seed": self.demo_seed,
+                "mirrored": self.mirrored}
 
 
 SHARED = [
@@ -58,17 +62,23 @@ SHARED = [
     Variant("budget 10^6", changes={"samples": 1_000_000}),
     Variant("behavioural cloning", method="bc"),
 ]
+BEYOND = [
+    Variant("GAN + mirror image (beyond the paper)", mirrored=True),
+    Variant("BC + mirror image (beyond the paper)", method="bc", mirrored=True),
+]
 VARIANTS = {
     "CartPole-v1": [
         SHARED[0],
         Variant("Gumbel-softmax action into D", changes={"discrete_input": "gumbel"}),
         Variant("softmax action into D (shortcut)", changes={"discrete_input": "softmax"}),
         *SHARED[1:],
+        *BEYOND,
     ],
     "Pendulum-v1": [
         *SHARED,
         Variant("demonstration from reset(seed=0)", demo_seed=0),
         Variant("demonstration from reset(seed=2)", demo_seed=2),
+        *BEYOND,
     ],
 }
 
@@ -85,9 +95,10 @@ def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = Fals
     """Train ``variant`` from seeds 0..seeds-1 and evaluate every policy."""
     spec = variant.spec(env_id, seeds)
     demo = study_demonstration(env_id, variant.demo_seed)
+    demos = augment([demo], mirror(env_id)) if variant.mirrored else [demo]
     config = gan.default_config(env_id, **spec["settings"])
     trainer = gan.train if variant.method == "gan" else bc.train
-    result = trainer(config, demo, list(range(seeds)), progress=progress)
+    result = trainer(config, demos, list(range(seeds)), progress=progress)
     returns, agreement = [], []
     for k in range(seeds):
         policy = result.policy(k)
