@@ -27,6 +27,7 @@ from oneshot.gan import (
     batch_mean,
     check_demo,
     export_policy,
+    padded_batch_sizes,
     prepare,
 )
 from oneshot.stacked import StackedMLP, stack_seeds
@@ -66,10 +67,11 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
     spaces = env_spaces(config.env_id)
     seeds = list(seeds)
     seed_everything(seeds[0])  # fixes the thread count: results must not depend on it
-    stacked = stack_seeds(seeds)
+    sizes = (spaces.obs_dim, *config.hidden, spaces.act_dim)
+    stacked = stack_seeds(seeds, [(sizes, batch) for batch in padded_batch_sizes(config)])
     torch_generators = [torch.Generator().manual_seed(s) for s in stacked]
     data = prepare(demo)
-    generator = StackedMLP([spaces.obs_dim, *config.hidden, spaces.act_dim], torch_generators)
+    generator = StackedMLP(list(sizes), torch_generators)
     optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate)
     batches = WindowBatches([len(d) for d in as_list(demo)], config, stacked)
     result = BCResult(config, seeds, generator, data)

@@ -240,6 +240,13 @@ ALIGN = 16
 """Per-seed batches are padded to a multiple of this many samples (see WindowBatches)."""
 
 
+def padded_batch_sizes(config: GANConfig) -> list[int]:
+    """Every per-seed batch size the run will see, after padding: full batches and the last."""
+    sizes = {config.batch_size if config.samples >= config.batch_size else config.samples,
+             config.samples % config.batch_size or config.batch_size}
+    return sorted(size + -size % ALIGN for size in sizes)
+
+
 class WindowBatches:
     """Per seed, batches of sub-demonstrations in a fresh random order every pass.
 
@@ -288,13 +295,14 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
     spaces = env_spaces(config.env_id)
     seeds = list(seeds)
     seed_everything(seeds[0])  # fixes the thread count: results must not depend on it
-    stacked = stack_seeds(seeds)
-    torch_generators = [torch.Generator().manual_seed(s) for s in stacked]
     data = prepare(demo)
-    action_width = data.expert_actions.shape[1]
-    generator = StackedMLP([spaces.obs_dim, *config.hidden, spaces.act_dim], torch_generators)
-    discriminator = StackedMLP([spaces.obs_dim + action_width, *config.hidden, 1],
-                               torch_generators)
+    g_sizes = (spaces.obs_dim, *config.hidden, spaces.act_dim)
+    d_sizes = (spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1)
+    stacked = stack_seeds(seeds, [shape for batch in padded_batch_sizes(config) for shape in
+                                  ((g_sizes, batch), (d_sizes, batch), (d_sizes, 2 * batch))])
+    torch_generators = [torch.Generator().manual_seed(s) for s in stacked]
+    generator = StackedMLP(list(g_sizes), torch_generators)
+    discriminator = StackedMLP(list(d_sizes), torch_generators)
     g_optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate,
                                    foreach=True)
     d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.learning_rate,

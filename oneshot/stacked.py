@@ -11,14 +11,16 @@ moments (Adam is element-wise), so slice k follows exactly the trajectory of a
 run of seed k on its own.
 
 Exactly means bit for bit, which takes two precautions, both found by
-testing on this machine's MKL build.  A batched product rounds a lone slice
-(one seed, or the odd one out of an odd stack) differently from slices that
-come in pairs, so stacks are kept even by repeating the last seed
-(:func:`stack_seeds`; the copy is discarded).  And vectorised element-wise
+testing.  On some machines (MKL builds, CPUs) a batched product rounds a lone
+slice (one seed, or the odd one out of an odd stack) differently from slices
+that come in pairs; :func:`stack_seeds` probes for that once per shape and,
+where it happens, keeps the stack even by repeating the last seed (the copy
+is discarded).  And vectorised element-wise
 kernels finish a tensor with scalar code, so the trainers pad every seed's
 batch to a multiple of 16 samples (``oneshot.gan.WindowBatches``).
 """
 
+import functools
 import math
 from itertools import pairwise
 
@@ -47,9 +49,39 @@ class Tanh(torch.autograd.Function):
         return torch.ops.aten.tanh_backward(grad, y)
 
 
-def stack_seeds(seeds: list[int]) -> list[int]:
-    """The seeds to stack: ``seeds``, plus a copy of the last one if their number is odd."""
-    return list(seeds) + list(seeds[-1:]) * (len(seeds) % 2)
+def stack_seeds(seeds: list[int], shapes: list[tuple[tuple[int, ...], int]]) -> list[int]:
+    """The seeds to stack: ``seeds``, plus a copy of the last one if needed.
+
+    The copy is needed when the stack is odd and this machine's batched
+    products round a lone network differently from one in a pair, for any
+    of ``shapes`` (layer sizes, padded batch) the training will meet.
+    """
+    odd = len(seeds) % 2 == 1
+    if odd and not all(lone_network_is_exact(sizes, batch) for sizes, batch in shapes):
+        return [*seeds, seeds[-1]]
+    return list(seeds)
+
+
+@functools.cache
+def lone_network_is_exact(sizes: tuple[int, ...], batch: int) -> bool:
+    """Whether a network alone gets the same forward pass and gradients as in a pair.
+
+    A probe with random weights and inputs of the given shapes, run once per
+    shape on this machine: some BLAS builds take another code path for a
+    batch of one matrix product.
+    """
+    first = torch.Generator().manual_seed(1)
+    pair = StackedMLP(list(sizes), [torch.Generator().manual_seed(0), first])
+    lone = StackedMLP(list(sizes), [torch.Generator().manual_seed(0)])
+    inputs = torch.randn(2, batch, sizes[0], generator=first)
+    weights = torch.randn(2, batch, sizes[-1], generator=first)
+    results = []
+    for network, x in ((pair, inputs.clone()), (lone, inputs[:1].clone())):
+        x.requires_grad_(True)
+        out = network(x)
+        (out * weights[: len(x)]).sum().backward()
+        results.append([out[0], x.grad[0], *(p.grad[0] for p in network.parameters())])
+    return all(torch.equal(a, b) for a, b in zip(*results, strict=True))
 
 
 def _linear_init(fan_in: int, fan_out: int, generator: torch.Generator):

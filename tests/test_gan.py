@@ -147,3 +147,14 @@ def test_record_then_imitate_is_deterministic():
     first = gan.train(config, demo, [0]).policy(0)(demo.observations)
     second = gan.train(config, demo, [0]).policy(0)(demo.observations)
     np.testing.assert_array_equal(first, second)
+
+
+def test_stacks_are_padded_to_even_only_where_a_lone_network_rounds_differently(monkeypatch):
+    from oneshot import stacked
+
+    shapes = [((4, 32, 32, 2), 400)]
+    monkeypatch.setattr(stacked, "lone_network_is_exact", lambda sizes, batch: False)
+    assert stacked.stack_seeds([1, 2, 3], shapes) == [1, 2, 3, 3]
+    assert stacked.stack_seeds([1, 2], shapes) == [1, 2]
+    monkeypatch.setattr(stacked, "lone_network_is_exact", lambda sizes, batch: True)
+    assert stacked.stack_seeds([1, 2, 3], shapes) == [1, 2, 3]
