@@ -8,6 +8,8 @@ parts:
       - file: book/01_mdp
       - file: book/02_trpo
       - file: book/03_windows
+      - file: book/04_gan
+      - file: book/05_reproduction
   - caption: Back matter
     chapters:
       - file: book/references

@@ -137,12 +137,14 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
     demo_angle = np.arctan2(demo.observations[:, 1], demo.observations[:, 0])
     near = np.abs(demo.observations[:, 2] - velocity) <= band
 
-    fig, ax = plt.subplots(figsize=(6, 3.4), layout="constrained")
-    image = ax.imshow(maps[0], origin="lower", aspect="auto", cmap="RdBu", vmin=0, vmax=1,
-                      extent=(-180, 180, -2, 2))
+    fig, ax = plt.subplots(figsize=(6, 3.4), dpi=72, layout="constrained")
+    # D stays near 1/2, so the colour scale spans the largest departure from it
+    spread = max(float(np.abs(m - 0.5).max()) for m in maps)
+    image = ax.imshow(maps[0], origin="lower", aspect="auto", cmap="RdBu",
+                      vmin=0.5 - spread, vmax=0.5 + spread, extent=(-180, 180, -2, 2))
     ax.scatter(np.degrees(demo_angle[near]), demo.actions[near, 0], s=9, c="black",
                label=f"expert pairs with |angular velocity - {velocity:g}| <= {band:g}")
-    fig.colorbar(image, ax=ax, label="D(s, a)")
+    fig.colorbar(image, ax=ax, label="D(s, a): blue expert-like, red generated")
     ax.set_xlabel("pole angle (degrees, 0 = upright)")
     ax.set_ylabel("torque")
     ax.legend(fontsize=7, loc="lower left")
@@ -178,6 +180,9 @@ def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
     fig, axes = plt.subplots(1, len(visited), figsize=(4.2 * len(visited), 3.4),
                              squeeze=False, sharex=True, sharey=True, layout="constrained")
     demo_x, demo_y = project(demo.observations)
+    if angle_from is not None:  # break the path where the angle wraps from 180 to -180 degrees
+        wraps = np.flatnonzero(np.abs(np.diff(demo_x)) > 180) + 1
+        demo_x, demo_y = np.insert(demo_x, wraps, np.nan), np.insert(demo_y, wraps, np.nan)
     for ax, (name, observations) in zip(axes[0], visited.items(), strict=True):
         x, y = project(observations)
         ax.scatter(x, y, s=2, alpha=0.25, color="tab:orange", label=f"{name}: visited")
