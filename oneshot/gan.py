@@ -49,7 +49,7 @@ from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.errors import OneshotError
 from oneshot.nets import mlp
-from oneshot.stacked import StackedMLP, stack_seeds
+from oneshot.stacked import StackedAdam, StackedMLP, stack_seeds
 from oneshot.windows import random_passes, window_indices
 
 GENERATOR_LOSSES = ("non-saturating", "saturating")
@@ -298,15 +298,17 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
     data = prepare(demo)
     g_sizes = (spaces.obs_dim, *config.hidden, spaces.act_dim)
     d_sizes = (spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1)
-    stacked = stack_seeds(seeds, [shape for batch in padded_batch_sizes(config) for shape in
-                                  ((g_sizes, batch), (d_sizes, batch), (d_sizes, 2 * batch))])
+    # G and D are stacked separately: a copy of the last seed, where this machine
+    # needs one (oneshot.stacked), is added only to the network that needs it
+    batch_sizes = padded_batch_sizes(config)
+    stacked = stack_seeds(seeds, [(d_sizes, b) for batch in batch_sizes
+                                  for b in (batch, 2 * batch)])
+    g_count = len(stack_seeds(seeds, [(g_sizes, batch) for batch in batch_sizes]))
     torch_generators = [torch.Generator().manual_seed(s) for s in stacked]
-    generator = StackedMLP(list(g_sizes), torch_generators)
+    generator = StackedMLP(list(g_sizes), torch_generators[:g_count])
     discriminator = StackedMLP(list(d_sizes), torch_generators)
-    g_optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate,
-                                   foreach=True)
-    d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.learning_rate,
-                                   foreach=True)
+    g_optimizer = StackedAdam(generator, config.learning_rate)
+    d_optimizer = StackedAdam(discriminator, config.learning_rate)
     batches = WindowBatches([len(d) for d in as_list(demo)], config, stacked)
     result = GANResult(config, seeds, generator, discriminator, data)
 
@@ -326,8 +328,10 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
         states = data.states[index]
         # G's actions, computed once: detached for D's step, attached for G's own
         # (G has not changed in between, so they are the same actions)
-        fake = generated_actions(generator(states), spaces, config.discrete_input,
-                                 torch_generators)
+        fake = generated_actions(generator(states[:g_count]), spaces, config.discrete_input,
+                                 torch_generators[:g_count])
+        if g_count < len(stacked):  # D's extra copy sees the last seed's actions, no gradient
+            fake = torch.cat([fake, fake[-1:].detach()])
 
         # the discriminator's step: expert pairs against G's pairs, on the same
         # states, in one forward pass over both halves

@@ -125,3 +125,45 @@ class StackedMLP(nn.Module):
             state[f"{2 * i}.weight"] = weight[k].detach().T.contiguous()
             state[f"{2 * i}.bias"] = bias[k, 0].detach().clone()
         return state
+
+
+class StackedAdam:
+    """Adam over every parameter of a :class:`StackedMLP`, held in one flat buffer.
+
+    The arithmetic is ``torch.optim.Adam(foreach=True)``'s, operation for
+    operation, so the trajectory is the same bit for bit; but each step is a
+    handful of kernels over one buffer instead of a handful per parameter
+    tensor, and at these sizes a kernel's fixed cost is most of its time
+    (Adam was a fifth of a training step's profile).  The parameters and
+    their gradients become views into the two flat buffers.
+    """
+
+    def __init__(self, network: StackedMLP, lr: float, betas: tuple[float, float] = (0.9, 0.999),
+                 eps: float = 1e-8):
+        parameters = list(network.parameters())
+        total = sum(p.numel() for p in parameters)
+        self.values, self.grads = torch.zeros(total), torch.zeros(total)
+        offset = 0
+        for parameter in parameters:
+            size = parameter.numel()
+            self.values[offset: offset + size].copy_(parameter.detach().reshape(-1))
+            parameter.data = self.values[offset: offset + size].view_as(parameter)
+            parameter.grad = self.grads[offset: offset + size].view_as(parameter)
+            offset += size
+        self.lr, (self.beta1, self.beta2), self.eps = lr, betas, eps
+        self.exp_avg, self.exp_avg_sq = torch.zeros(total), torch.zeros(total)
+        self.steps = 0
+
+    def zero_grad(self) -> None:
+        """Gradients to zero; autograd then accumulates into the flat buffer in place."""
+        self.grads.zero_()
+
+    @torch.no_grad()
+    def step(self) -> None:
+        self.steps += 1
+        self.exp_avg.lerp_(self.grads, 1 - self.beta1)
+        self.exp_avg_sq.mul_(self.beta2).addcmul_(self.grads, self.grads, value=1 - self.beta2)
+        step_size = (self.lr / (1 - self.beta1 ** self.steps)) * -1
+        denominator = self.exp_avg_sq.sqrt()
+        denominator.div_((1 - self.beta2 ** self.steps) ** 0.5).add_(self.eps)
+        self.values.addcdiv_(self.exp_avg, denominator, value=step_size)
