@@ -301,9 +301,10 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
     # G and D are stacked separately: a copy of the last seed, where this machine
     # needs one (oneshot.stacked), is added only to the network that needs it
     batch_sizes = padded_batch_sizes(config)
-    stacked = stack_seeds(seeds, [(d_sizes, b) for batch in batch_sizes
-                                  for b in (batch, 2 * batch)])
-    g_count = len(stack_seeds(seeds, [(g_sizes, batch) for batch in batch_sizes]))
+    g_shapes = [(g_sizes, batch) for batch in batch_sizes]
+    d_shapes = [(d_sizes, b) for batch in batch_sizes for b in (batch, 2 * batch)]
+    stacked = stack_seeds(seeds, g_shapes + d_shapes)
+    g_count = len(stack_seeds(seeds, g_shapes))
     torch_generators = [torch.Generator().manual_seed(s) for s in stacked]
     generator = StackedMLP(list(g_sizes), torch_generators[:g_count])
     discriminator = StackedMLP(list(d_sizes), torch_generators)

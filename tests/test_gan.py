@@ -158,3 +158,22 @@ def test_stacks_are_padded_to_even_only_where_a_lone_network_rounds_differently(
     assert stacked.stack_seeds([1, 2], shapes) == [1, 2]
     monkeypatch.setattr(stacked, "lone_network_is_exact", lambda sizes, batch: True)
     assert stacked.stack_seeds([1, 2, 3], shapes) == [1, 2, 3]
+
+
+@pytest.mark.parametrize("padded", ["generator", "discriminator", "both"])
+def test_seeds_stay_identical_whichever_network_gets_the_pair_copy(cartpole_demo, monkeypatch,
+                                                                  padded):
+    from oneshot import stacked
+
+    obs_dim = cartpole_demo.observations.shape[1]
+
+    def exact(sizes, batch):
+        is_generator = sizes[0] == obs_dim
+        return not (padded == "both" or (padded == "generator") == is_generator)
+
+    monkeypatch.setattr(stacked, "lone_network_is_exact", exact)
+    config = gan.default_config("CartPole-v1", samples=1_200)
+    together = gan.train(config, cartpole_demo, [3, 4, 5])
+    alone = gan.train(config, cartpole_demo, [5])
+    for name, weight in alone.generator.export(0).items():
+        assert torch.equal(together.generator.export(2)[name], weight), name
