@@ -14,7 +14,7 @@ One module per idea, in the order the book meets them:
 ``study``       the study behind the GAN's defaults (ch. 4)
 ``bc``          behavioural cloning with the same generator (ch. 5)
 ``reproduce``   Tables 1 and 2 end to end (ch. 5)
-``symmetry``    mirror images of a demonstration (ch. 6)
+``symmetry``    mirror images of a demonstration (ch. 4, beyond the paper)
 ``bench``       speed and quality benchmarks
 ``numerics``    the CPU-independent settings the notebooks run under
 ``cli``         ``python -m oneshot ...``

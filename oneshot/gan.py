@@ -117,7 +117,7 @@ class DemoTensors:
 
 
 Demonstrations = Demonstration | Sequence[Demonstration]
-"""One demonstration, the paper's setting, or several (chapter 6: mirror images, more episodes)."""
+"""One demonstration, the paper's setting, or several (a demonstration and its mirror image)."""
 
 
 def as_list(demos: Demonstrations) -> list[Demonstration]:

@@ -1,4 +1,4 @@
-"""Symmetry augmentation: more demonstrations from the one we have (chapter 6).
+"""Symmetry augmentation: more demonstrations from the one we have (chapter 4's study).
 
 A symmetry of an environment is a map g of states and actions, taken
 together, under which the dynamics commute: stepping g(s) with g(a) lands on
