@@ -42,7 +42,7 @@ def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:
     of ``env_id``; anything else is a checkpoint file written by one of the
     book's methods, checked before use.
     """
-    from oneshot import gan, shipped, trpo
+    from oneshot import gail, gan, shipped, trpo
     from oneshot.checkpoints import read_checkpoint
 
     if name == "random":
@@ -52,7 +52,7 @@ def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:
     path = Path(name)
     if not path.is_file():
         raise OneshotError(f"policy {name!r} is neither 'random', 'expert' nor an existing file")
-    loaders = {"trpo": trpo.load_expert, "generator": gan.load_policy}
+    loaders = {"trpo": trpo.load_expert, "generator": gan.load_policy, "gail": gail.load_policy}
     kind = read_checkpoint(path, env_id=env_id)["kind"]
     if kind not in loaders:
         raise OneshotError(f"{path}: unknown kind of policy {kind!r}")

@@ -407,6 +407,31 @@ def update_value(critic: nn.Module, optimizer, obs, targets, config: TRPOConfig,
     return loss.item()
 
 
+def improve(actor: Actor, critic: nn.Module, optimizer, rollout: Rollout, config: TRPOConfig,
+            generator: torch.Generator) -> dict:
+    """Learn from one rollout: GAE on ``rollout.rewards``, the TRPO step, the value fit.
+
+    Whatever the rewards are, the environment's or a learned one (GAIL, chapter 6),
+    this is all TRPO does with them.
+    """
+    batch_size = rollout.rewards.numel()
+    with torch.no_grad():
+        values = critic(rollout.observations).squeeze(-1)
+        next_values = critic(rollout.next_observations).squeeze(-1)
+    advantages, targets = gae(rollout.rewards, values, next_values, rollout.terminated,
+                              rollout.ended, config.gamma, config.gae_lambda)
+    flat = {
+        "obs": rollout.observations.reshape(batch_size, -1),
+        "actions": rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]),
+        "log_probs": rollout.log_probs.reshape(-1),
+        "advantages": normalize(advantages.reshape(-1)),
+    }
+    stats = update_policy(actor, flat, config)
+    value_loss = update_value(critic, optimizer, flat["obs"], targets.reshape(-1), config,
+                              generator)
+    return {**stats, "value_loss": value_loss}
+
+
 # --- training ------------------------------------------------------------------
 
 
@@ -498,26 +523,13 @@ def train(config: TRPOConfig, progress: bool = False) -> TRPOResult:
                                        running_returns)
         steps += batch_size
         normalizer.update(rollout.raw_observations)
-        with torch.no_grad():
-            values = critic(rollout.observations).squeeze(-1)
-            next_values = critic(rollout.next_observations).squeeze(-1)
-        advantages, targets = gae(rollout.rewards, values, next_values, rollout.terminated,
-                                  rollout.ended, config.gamma, config.gae_lambda)
-        flat = {
-            "obs": rollout.observations.reshape(batch_size, -1),
-            "actions": rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]),
-            "log_probs": rollout.log_probs.reshape(-1),
-            "advantages": normalize(advantages.reshape(-1)),
-        }
-        stats = update_policy(actor, flat, config)
-        value_loss = update_value(critic, optimizer, flat["obs"], targets.reshape(-1), config,
-                                  generator)
+        stats = improve(actor, critic, optimizer, rollout, config, generator)
         episodes = rollout.episode_returns
         curve.append({
             "steps": steps,
             "episodes": len(episodes),
             "mean_return": float(np.mean(episodes)) if episodes else None,
-            "kl": stats["kl"], "accepted": stats["accepted"], "value_loss": value_loss,
+            "kl": stats["kl"], "accepted": stats["accepted"], "value_loss": stats["value_loss"],
         })
         bar.update(batch_size)
         if episodes:
