@@ -1,4 +1,4 @@
-"""The book's figures that are more than a line of matplotlib (chapters 3 and 4).
+"""The book's figures that are more than a line of matplotlib (chapters 3 to 6).
 
 Each function draws from results the package computed; none trains or
 evaluates anything itself.  Widgets draw to a PNG held by an ``Image``
@@ -15,6 +15,8 @@ from oneshot.demos import Demonstration
 from oneshot.gan import DemoTensors, discriminator_output
 from oneshot.policies import Policy
 from oneshot.render import figure_png
+from oneshot.reproduce import return_statistics
+from oneshot.study import Ablation
 from oneshot.windows import window_count
 
 
@@ -222,3 +224,75 @@ def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy
     training.observe(redraw, names="value")
     start.observe(redraw, names="value")
     return widgets.VBox([training, start, image])
+
+
+def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float) -> None:
+    """One of chapter 6's ablations: per series the mean return across seeds against the
+    setting, with its 95% bootstrap interval (seeds, then episodes) and every seed's mean.
+
+    ``rows`` maps a variant's name to its study row; ``expert`` is drawn as a line.
+    """
+    for number, (label, points) in enumerate(ablation.series.items()):
+        if ablation.scale == "log":
+            x = np.array([value for value, _ in points], dtype=float)
+        else:  # side by side around each category
+            x = np.arange(len(points)) + 0.12 * (number - (len(ablation.series) - 1) / 2)
+        stats = [return_statistics(rows[variant.name]["returns"]) for _, variant in points]
+        means = np.array([s["mean"] for s in stats])
+        low, high = np.array([s["ci95"] for s in stats]).T
+        line = ax.errorbar(x, means, yerr=[means - low, high - means], marker="o", ms=4,
+                           capsize=3, lw=1.2, ls="-" if ablation.scale == "log" else "none",
+                           label=f"{label} (95% interval)")
+        for xi, s in zip(x, stats, strict=True):
+            ax.scatter(np.full(len(s["seed_means"]), xi), s["seed_means"], s=9, alpha=0.45,
+                       color=line[0].get_color(), linewidths=0)
+    if ablation.scale == "log":
+        ax.set_xscale("log")
+        values = [value for value, _ in next(iter(ablation.series.values()))]
+        ax.set_xticks(values, [f"{v:g}" for v in values])
+        ax.minorticks_off()
+    else:
+        labels = [str(value) for value, _ in next(iter(ablation.series.values()))]
+        ax.set_xticks(np.arange(len(labels)), labels)
+    ax.axhline(expert, color="tab:green", ls="--", lw=1, label="TRPO expert")
+    ax.set_xlabel(ablation.axis, fontsize=9)
+    ax.set_ylabel("mean return (100 episodes per seed)", fontsize=9)
+    ax.set_title(ablation.title, fontsize=10)
+    ax.legend(fontsize=7)
+
+
+def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str], Policy],
+                    start_seeds: Sequence[int], steps: Sequence[int]):
+    """Pick a method, an ingredient and a start state; the expert against that policy.
+
+    ``policies`` maps (method, ingredient) to a trained policy (chapter 6's
+    view; the layout is ``oneshot.render.comparison_filmstrip``, live in Jupyter).
+    """
+    import ipywidgets as widgets
+
+    from oneshot.render import comparison_filmstrip
+
+    method = widgets.ToggleButtons(options=list(dict.fromkeys(m for m, _ in policies)),
+                                   description="method")
+    ingredient = widgets.ToggleButtons(options=list(dict.fromkeys(i for _, i in policies)),
+                                       description="data")
+    start = widgets.SelectionSlider(options=list(start_seeds), description="reset seed",
+                                    continuous_update=False)
+    image = widgets.Image(format="png")
+    note = widgets.HTML()
+
+    def redraw(change=None) -> None:
+        chosen = policies.get((method.value, ingredient.value))
+        note.value = "" if chosen else f"{method.value} was not trained on {ingredient.value}."
+        if chosen is None:
+            return
+        fig = comparison_filmstrip(env_id, {"TRPO expert": expert,
+                                            f"{method.value}, {ingredient.value}": chosen},
+                                   start.value, steps)
+        image.value = figure_png(fig)
+        plt.close(fig)
+
+    redraw()
+    for control in (method, ingredient, start):
+        control.observe(redraw, names="value")
+    return widgets.VBox([method, ingredient, start, note, image])

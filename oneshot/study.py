@@ -31,6 +31,9 @@ BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
 """The reference point every variant changes one thing of."""
 
+EXTRA_DEMO_SEED = 100
+"""reset seed of a multi-demonstration variant's second episode; the next ones count up."""
+
 PAPER = {"CartPole-v1": "317.97 ± 174.06", "Pendulum-v1": "-313.35 ± 137.58"}
 """The paper's Table 1, the proposed model's mean return over 100 episodes."""
 
@@ -46,11 +49,13 @@ class Variant:
     """reset seed of a demonstration recorded from the shipped expert; None: the shipped one."""
     mirrored: bool = False
     """Add the demonstration's mirror image (``oneshot.symmetry``): beyond the paper."""
+    demos: int = 1
+    """How many demonstrations: the one above, then ones from reset(seed=EXTRA_DEMO_SEED + i)."""
 
     def spec(self, env_id: str, seeds: int) -> dict:
         return {"env": env_id, "name": self.name, "method": self.method, "seeds": seeds,
                 "settings": {**BASE, **self.changes}, "demo_seed": self.demo_seed,
-                "mirrored": self.mirrored}
+                "mirrored": self.mirrored, "demos": self.demos}
 
 
 SHARED = [
@@ -83,6 +88,101 @@ VARIANTS = {
 }
 
 
+
+# --- chapter 6's ablations: one setting varied at a time, each point a Variant ---
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """One plot of chapter 6: a setting varied over values, per method a series of variants."""
+
+    title: str
+    axis: str
+    series: dict[str, list[tuple[float | str, Variant]]]
+    scale: str = "log"
+    """'log' for a numeric setting, 'categorical' for named choices."""
+
+
+def _window(m: int) -> Variant:
+    """m-pair windows, as many per update as keep the batch at the base's 400 pairs."""
+    if m == BASE["window"]:
+        return SHARED[0]
+    per_update = BASE["window"] * BASE["windows_per_update"] // m
+    return Variant(f"m = {m}, {per_update} windows per update",
+                   changes={"window": m, "windows_per_update": per_update})
+
+
+def _budget(samples: int) -> Variant:
+    if samples == BASE["samples"]:
+        return SHARED[0]
+    if samples == 1_000_000:
+        return SHARED[5]
+    mantissa, exponent = f"{samples:.0e}".split("e")
+    return Variant(f"budget {mantissa} x 10^{int(exponent)}", changes={"samples": samples})
+
+
+def _demos(method: str, count: int) -> Variant:
+    first = SHARED[0] if method == "gan" else SHARED[6]
+    if count == 1:
+        return first
+    return Variant(f"{method.upper()}, {count} demonstrations", method=method, demos=count)
+
+
+def _start(seed: int | None, mirrored: bool) -> Variant:
+    """The demonstration from ``reset(seed=seed)`` (None: the shipped one, seed 416)."""
+    if seed is None:
+        return BEYOND[0] if mirrored else SHARED[0]
+    name = f"demonstration from reset(seed={seed})"
+    return Variant(f"GAN + mirror, {name}" if mirrored else name, demo_seed=seed,
+                   mirrored=mirrored)
+
+
+START_SEEDS = (None, 34, 39, 0, 1, 2, 3)
+"""Pendulum's start-state study: two starts hanging down (the shipped 416, and 34), one at
+the top (39), and the first four reset seeds, as a random start would draw them."""
+
+
+def _ablations(env_id: str) -> list[Ablation]:
+    ablations = [
+        Ablation("window length", "m (pairs per window; batch 400 pairs)",
+                 {"GAN": [(m, _window(m)) for m in (10, 25, 50, 100, 200)]}),
+        Ablation("number of demonstrations", "demonstrations",
+                 {label: [(n, _demos(method, n)) for n in (1, 2, 5, 10)]
+                  for label, method in (("GAN", "gan"), ("BC", "bc"))}),
+        Ablation("training budget", "iterations (state-action samples)",
+                 {"GAN": [(n, _budget(n)) for n in (300_000, 1_000_000, 3_000_000,
+                                                     10_000_000)]}),
+        Ablation("symmetry", "training data",
+                 {"GAN": [("demonstration", SHARED[0]), ("+ mirror image", BEYOND[0])],
+                  "BC": [("demonstration", SHARED[6]), ("+ mirror image", BEYOND[1])]},
+                 scale="categorical"),
+    ]
+    if env_id == "Pendulum-v1":
+        ablations.append(Ablation(
+            "start state of the demonstration", "reset seed of the demonstration",
+            {label: [(416 if seed is None else seed, _start(seed, mirrored))
+                     for seed in START_SEEDS]
+             for label, mirrored in (("GAN", False), ("GAN + mirror", True))},
+            scale="categorical"))
+    return ablations
+
+
+ABLATIONS = {env_id: _ablations(env_id) for env_id in VARIANTS}
+
+
+def ablation_variants(env_id: str) -> list[Variant]:
+    """Every variant the ablations of ``env_id`` need, each once, in plot order."""
+    unique: dict[str, Variant] = {}
+    for ablation in ABLATIONS[env_id]:
+        for points in ablation.series.values():
+            for _, variant in points:
+                unique.setdefault(variant.name, variant)
+    return list(unique.values())
+
+
+PARTS = {"defaults": lambda env_id: VARIANTS[env_id], "ablations": ablation_variants}
+"""The study's two parts: chapter 4's choice of defaults, chapter 6's ablations."""
+
 def study_demonstration(env_id: str, demo_seed: int | None) -> Demonstration:
     """The shipped demonstration, or one recorded from the shipped expert at ``demo_seed``."""
     if demo_seed is None:
@@ -91,11 +191,19 @@ def study_demonstration(env_id: str, demo_seed: int | None) -> Demonstration:
     return record_demonstration(env_id, expert, demo_seed)
 
 
+def study_demonstrations(env_id: str, variant: Variant) -> list[Demonstration]:
+    """The variant's first demonstration, then ``demos - 1`` more from the shipped expert."""
+    extra = [study_demonstration(env_id, EXTRA_DEMO_SEED + i) for i in range(variant.demos - 1)]
+    return [study_demonstration(env_id, variant.demo_seed), *extra]
+
+
 def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = False) -> dict:
     """Train ``variant`` from seeds 0..seeds-1 and evaluate every policy."""
     spec = variant.spec(env_id, seeds)
-    demo = study_demonstration(env_id, variant.demo_seed)
-    demos = augment([demo], mirror(env_id)) if variant.mirrored else [demo]
+    demos = study_demonstrations(env_id, variant)
+    demo = demos[0]
+    if variant.mirrored:
+        demos = augment(demos, mirror(env_id))
     config = gan.default_config(env_id, **spec["settings"])
     trainer = gan.train if variant.method == "gan" else bc.train
     result = trainer(config, demos, list(range(seeds)), progress=progress)
@@ -120,10 +228,11 @@ def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = Fals
     }
 
 
-def run_study(out: Path, env_ids: list[str], seeds: int = 5, progress: bool = False) -> dict:
-    """Every variant of ``env_ids``, resumable; returns {env: [row, ...]} in study order."""
+def run_study(out: Path, env_ids: list[str], seeds: int = 5, part: str = "defaults",
+              progress: bool = False) -> dict:
+    """Every variant of ``part`` for ``env_ids``, resumable; returns {env: [row, ...]}."""
     rows: dict[str, list[dict]] = {}
-    todo = [(env_id, v) for env_id in env_ids for v in VARIANTS[env_id]]
+    todo = [(env_id, v) for env_id in env_ids for v in PARTS[part](env_id)]
     for env_id, variant in tqdm(todo, desc="study", disable=not progress):
         path = out / env_id / f"{_slug(variant.name)}.json"
         spec = variant.spec(env_id, seeds)
@@ -152,12 +261,10 @@ def read_row(path: Path) -> dict:
     return row
 
 
-def load_study(folder: Path) -> dict[str, list[dict]]:
-    """The committed study, in study order, for the chapter's tables."""
-    rows = {}
-    for env_id, variants in VARIANTS.items():
-        rows[env_id] = [read_row(folder / env_id / f"{_slug(v.name)}.json") for v in variants]
-    return rows
+def load_study(folder: Path, part: str = "defaults") -> dict[str, list[dict]]:
+    """The committed study, in study order, for the chapter's tables and plots."""
+    return {env_id: [read_row(folder / env_id / f"{_slug(v.name)}.json")
+                     for v in PARTS[part](env_id)] for env_id in VARIANTS}
 
 
 def _slug(name: str) -> str:

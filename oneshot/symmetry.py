@@ -1,4 +1,4 @@
-"""Symmetry augmentation: more demonstrations from the one we have (chapter 4's study).
+"""Symmetry augmentation: more demonstrations from the one we have (chapter 6).
 
 A symmetry of an environment is a map g of states and actions, taken
 together, under which the dynamics commute: stepping g(s) with g(a) lands on
@@ -13,7 +13,8 @@ cost.  Both of the paper's tasks are left-right symmetric:
 - CartPole-v1: cart position, cart velocity, pole angle and pole velocity
   negated, and the push to the other side (action 0 <-> 1).
 
-``tests/test_symmetry.py`` checks each map against the simulator.
+``tests/test_symmetry.py`` checks each map against the simulator, and
+:func:`transition_error` lets chapter 6 check a mirrored episode step by step.
 """
 
 from collections.abc import Callable
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oneshot.demos import Demonstration
+from oneshot.envs import make_env
 from oneshot.errors import OneshotError
 
 
@@ -72,3 +74,32 @@ def transformed(demo: Demonstration, symmetry: Symmetry) -> Demonstration:
 def augment(demos: list[Demonstration], symmetry: Symmetry) -> list[Demonstration]:
     """``demos`` followed by their images: twice the episodes, each kept whole."""
     return [*demos, *(transformed(demo, symmetry) for demo in demos)]
+
+
+SIMULATOR_STATE = {
+    "Pendulum-v1": lambda obs: np.array([np.arctan2(obs[1], obs[0]), obs[2]]),
+    "CartPole-v1": lambda obs: np.asarray(obs, dtype=np.float64),
+}
+"""The simulator's internal state from an observation: the angle from (cos, sin) for Pendulum."""
+
+
+def transition_error(demo: Demonstration) -> float:
+    """The largest gap between ``demo``'s next observations and the simulator's.
+
+    Every step restarts the simulator at s_t and applies a_t, so the check is
+    one step deep: a whole-episode replay would let the chaotic upright
+    balance amplify the float32 rounding of the stored observations.  Near 0
+    means every transition of ``demo`` is one the dynamics allow, which holds
+    for a recorded episode and for its image under a true symmetry.
+    """
+    if demo.env_id not in SIMULATOR_STATE:
+        raise OneshotError(f"no simulator state map for {demo.env_id}")
+    env = make_env(demo.env_id, seed=0)
+    env.reset(seed=0)
+    worst = 0.0
+    for t in range(len(demo) - 1):
+        env.unwrapped.state = SIMULATOR_STATE[demo.env_id](demo.observations[t])
+        next_observation = env.step(demo.actions[t])[0]
+        worst = max(worst, float(np.max(np.abs(next_observation - demo.observations[t + 1]))))
+    env.close()
+    return worst

@@ -5,7 +5,7 @@ import pytest
 
 from oneshot.envs import make_env
 from oneshot.errors import OneshotError
-from oneshot.symmetry import augment, mirror, transformed
+from oneshot.symmetry import Symmetry, augment, mirror, transformed, transition_error
 
 
 def rollout(env_id: str, state: np.ndarray, actions: list) -> np.ndarray:
@@ -97,3 +97,12 @@ def test_gan_and_bc_train_on_a_demonstration_and_its_mirror_image(pendulum_demo)
         assert result.samples == 2_000
         assert len(result.data.states) == 2 * len(pendulum_demo)
         assert abs(float(result.data.state_mean[1])) < 1e-6  # sin theta is balanced by its mirror
+
+
+def test_a_mirrored_demonstration_is_an_episode_the_simulator_allows(cartpole_demo,
+                                                                    pendulum_demo):
+    for demo in (cartpole_demo, pendulum_demo):
+        assert transition_error(demo) < 1e-5
+        assert transition_error(transformed(demo, mirror(demo.env_id))) < 1e-5
+    states_only = Symmetry("states only", mirror("Pendulum-v1").observation, lambda a: a)
+    assert transition_error(transformed(pendulum_demo, states_only)) > 0.01

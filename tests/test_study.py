@@ -1,0 +1,44 @@
+"""Chapter 6's ablations: well-formed variants, the extra demonstrations, the plot."""
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from oneshot import figures, study
+
+
+@pytest.mark.parametrize("env_id", list(study.VARIANTS))
+def test_every_ablation_variant_has_its_own_file_and_reuses_chapter_4s_rows(env_id):
+    variants = study.ablation_variants(env_id)
+    slugs = [study._slug(v.name) for v in variants]
+    assert len(set(slugs)) == len(slugs)
+    by_name = {v.name: v for v in study.VARIANTS[env_id]}
+    for variant in variants:  # a shared name must mean the same settings, or resuming mixes
+        if variant.name in by_name:
+            assert variant.spec(env_id, 5) == by_name[variant.name].spec(env_id, 5)
+    for ablation in study.ABLATIONS[env_id]:
+        for points in ablation.series.values():
+            batches = {v.spec(env_id, 5)["settings"]["window"]
+                       * v.spec(env_id, 5)["settings"]["windows_per_update"] for _, v in points}
+            assert batches == {400}, ablation.title  # one setting varies, not the batch too
+
+
+def test_a_multi_demonstration_variant_adds_distinct_expert_episodes():
+    demos = study.study_demonstrations("Pendulum-v1", study.Variant("three", demos=3))
+    assert len(demos) == 3
+    assert demos[0].seed == study.study_demonstration("Pendulum-v1", None).seed
+    assert [d.seed for d in demos[1:]] == [study.EXTRA_DEMO_SEED, study.EXTRA_DEMO_SEED + 1]
+    assert not np.allclose(demos[1].observations[0], demos[2].observations[0])
+
+
+def test_the_ablation_plot_draws_every_series_with_its_interval():
+    rng = np.random.default_rng(0)
+    ablation = study.ABLATIONS["CartPole-v1"][1]  # number of demonstrations: GAN and BC
+    rows = {v.name: {"returns": rng.normal(300, 50, size=(5, 10)).tolist()}
+            for points in ablation.series.values() for _, v in points}
+    fig, ax = plt.subplots()
+    figures.ablation_plot(ax, ablation, rows, expert=500.0)
+    assert len(ax.containers) == len(ablation.series)  # one errorbar per series
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert "GAN (95% interval)" in labels and "TRPO expert" in labels
+    plt.close(fig)
