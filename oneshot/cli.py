@@ -162,18 +162,29 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
                         help="train K seeds, SEED .. SEED+K-1, together (default: 1)")
     parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
     parser.add_argument("--out", type=Path, required=True, help="folder for the policies")
+    parser.add_argument("--mirror", action="store_true",
+                        help="add the demonstration's mirror image (chapter 6)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing policies")
+
+
+def _demonstrations(args: argparse.Namespace) -> tuple[Path, list]:
+    """The --demo file (or the shipped one), with its mirror image if --mirror."""
+    from oneshot import shipped
+    from oneshot.demos import Demonstration
+    from oneshot.symmetry import augment, mirror
+
+    demo_path = args.demo or shipped.demo_path(args.env)
+    demos = [Demonstration.load(demo_path, env_id=args.env)]
+    return demo_path, augment(demos, mirror(args.env)) if args.mirror else demos
 
 
 def _run_imitate(args: argparse.Namespace) -> dict:
     from dataclasses import asdict
 
-    from oneshot import bc, gan, shipped
-    from oneshot.demos import Demonstration
+    from oneshot import bc, gan
 
     _check_output_dir(args.out, "summary.json", args.overwrite)
-    demo_path = args.demo or shipped.demo_path(args.env)
-    demo = Demonstration.load(demo_path, env_id=args.env)
+    demo_path, demo = _demonstrations(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
     config = gan.default_config(args.env, **overrides)
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -189,13 +200,55 @@ def _run_imitate(args: argparse.Namespace) -> dict:
         "env": args.env, "method": args.method, "seeds": seeds, "samples": result.samples,
         "seconds": round(result.seconds, 2),
         "samples_per_second": round(result.samples * len(seeds) / result.seconds),
-        "config": asdict(config), "demo": str(demo_path), "policies": policies,
-        "command": args.command_line,
+        "config": asdict(config), "demo": str(demo_path), "mirror": args.mirror,
+        "policies": policies, "command": args.command_line,
     }
     write_json(args.out / "curves.json", result.curves)
     write_json(args.out / "summary.json", summary)
     print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {result.samples} samples in "
           f"{result.seconds:.1f} s; policies in {args.out}")
+    return summary
+
+
+# --- gail -----------------------------------------------------------------------
+
+
+def _add_gail(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", required=True, help="gymnasium environment id")
+    parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
+    parser.add_argument("--mirror", action="store_true",
+                        help="add the demonstration's mirror image")
+    parser.add_argument("--steps", type=_positive_int,
+                        help="environment steps (default: the tuned budget)")
+    parser.add_argument("--seed", type=_seed, required=True, help="training seed")
+    parser.add_argument("--out", type=Path, required=True,
+                        help="folder for policy.pt, curve.json and summary.json")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing policy")
+
+
+def _run_gail(args: argparse.Namespace) -> dict:
+    from oneshot import gail
+    from oneshot.evaluate import evaluate
+
+    _check_output_dir(args.out, "policy.pt", args.overwrite)
+    demo_path, demos = _demonstrations(args)
+    budget = {"total_steps": args.steps} if args.steps else {}
+    config = gail.default_config(args.env, seed=args.seed, **budget)
+    result = gail.train(config, demos, progress=True)
+    evaluation = evaluate(args.env, result.policy(), progress=True)
+    summary = {
+        "env": args.env, "seed": args.seed, "steps": result.steps,
+        "seconds": round(result.seconds, 2), "demo": str(demo_path), "mirror": args.mirror,
+        "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
+        "eval_std": evaluation.std, "command": args.command_line,
+    }
+    gail.save_policy(result, args.out / "policy.pt",
+                     {"command": args.command_line, "demo": str(demo_path)})
+    write_json(args.out / "curve.json", result.curve)
+    write_json(args.out / "summary.json", summary)
+    print(f"{args.env} GAIL: {result.steps} steps in {result.seconds:.1f} s; deterministic "
+          f"return {evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} "
+          "episodes")
     return summary
 
 
@@ -246,12 +299,16 @@ def _add_study(parser: argparse.ArgumentParser) -> None:
                         help="environment to study (repeatable; default: all)")
     parser.add_argument("--seeds", type=_positive_int, default=5,
                         help="training seeds per variant (default: %(default)s)")
+    parser.add_argument("--part", choices=["defaults", "ablations"], default="defaults",
+                        help="chapter 4's study of the defaults, or chapter 6's ablations "
+                             "(default: %(default)s)")
 
 
 def _run_study(args: argparse.Namespace) -> dict:
     from oneshot.study import VARIANTS, run_study
 
-    rows = run_study(args.out, args.env or list(VARIANTS), seeds=args.seeds, progress=True)
+    rows = run_study(args.out, args.env or list(VARIANTS), seeds=args.seeds, part=args.part,
+                     progress=True)
     for env_id, env_rows in rows.items():
         for row in env_rows:
             print(f"{env_id:12s} {row['name']:38s} mean {row['mean']:8.2f} "
@@ -334,11 +391,14 @@ _COMMANDS: dict[str, tuple[str, Callable, Callable]] = {
     "demo": ("record one expert episode as a demonstration", _add_demo, _run_demo),
     "imitate": ("train the paper's GAN (or BC) on one demonstration", _add_imitate,
                 _run_imitate),
+    "gail": ("imitate one demonstration by GAIL, acting without a reward", _add_gail,
+             _run_gail),
     "evaluate": ("evaluate a policy over N seeded episodes", _add_evaluate, _run_evaluate),
     "reproduce": ("reproduce the paper's Tables 1 and 2", _add_reproduce, _run_reproduce),
     "execute": ("execute chapters in place under the portable numerics of the tests",
                 _add_execute, _run_execute),
-    "study": ("run the study behind the GAN's defaults", _add_study, _run_study),
+    "study": ("run the study behind the GAN's defaults, or chapter 6's ablations", _add_study,
+              _run_study),
     "bench": ("measure speed and quality against the targets", _add_bench, _run_bench),
 }
 

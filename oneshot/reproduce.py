@@ -1,10 +1,11 @@
-"""The paper's Tables 1 and 2, regenerated end to end (chapter 5; ``python -m oneshot reproduce``).
+"""The paper's Tables 1 and 2, regenerated end to end (chapters 5 and 6; ``oneshot reproduce``).
 
 Per environment the protocol is: the TRPO expert (the shipped one, or one
 retrained with ``retrain_expert``) and its single demonstration; the GAN and
-behavioural cloning trained on it for the budget, from several seeds; every
-policy, the expert included, scored over the evaluation episodes; and Table
-2's timing of 10^7 iterations, several runs each for TRPO and for the GAN.
+behavioural cloning trained on it for the budget, from several seeds, and
+(chapter 6's rows) both again on the demonstration plus its mirror image,
+and GAIL; every policy, the expert included, scored over the evaluation
+episodes; and Table 2's timing of 10^7 iterations, several runs each for TRPO and for the GAN.
 For TRPO an iteration is one environment step; 10^7 of them do not fit the
 time budget, so a shorter run is timed and extrapolated linearly, and the
 table says so and shows the measured throughput.
@@ -28,16 +29,21 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from oneshot import bc, gan, shipped, trpo
+from oneshot import bc, gail, gan, shipped, trpo
 from oneshot.bench import machine
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
 from oneshot.files import atomic_path, write_json
+from oneshot.symmetry import augment, mirror
 
 ENVIRONMENTS = ("Pendulum-v1", "CartPole-v1")
-METHODS = ("trpo", "gan", "bc")
-SCHEMA = "oneshot-reproduction/1"
+PAPER_METHODS = ("trpo", "gan", "bc")
+"""Chapter 5's Table 1: the expert, the paper's model, and behavioural cloning."""
+BEYOND_METHODS = ("gan+mirror", "bc+mirror", "gail")
+"""Chapter 6's rows: the same trainers on the demonstration plus its mirror image, and GAIL."""
+METHODS = PAPER_METHODS + BEYOND_METHODS
+SCHEMA = "oneshot-reproduction/2"
 
 
 @dataclass(frozen=True)
@@ -54,13 +60,17 @@ class Budget:
     """Iterations of one timed GAN run (Table 2); 10^7 in the full protocol."""
     trpo_timing_steps: int
     """Environment steps of one timed TRPO run, extrapolated to 10^7."""
+    gail_steps: int | None
+    """Environment steps of each GAIL run; None: ``gail.default_config``'s, per environment."""
     quick: bool
 
 
 FULL = Budget(samples=10_000_000, seeds=5, episodes=100, timing_runs=3,
-              gan_timing_samples=10_000_000, trpo_timing_steps=200_000, quick=False)
+              gan_timing_samples=10_000_000, trpo_timing_steps=200_000, gail_steps=None,
+              quick=False)
 QUICK = Budget(samples=200_000, seeds=2, episodes=20, timing_runs=2,
-               gan_timing_samples=200_000, trpo_timing_steps=4_096, quick=True)
+               gan_timing_samples=200_000, trpo_timing_steps=4_096, gail_steps=8_192,
+               quick=True)
 TABLE2_ITERATIONS = 10_000_000
 
 
@@ -119,14 +129,18 @@ def _env_plan(out: Path, units: Path, env_id: str, budget: Budget, retrain: bool
         plan.append((f"{env_id}-expert", lambda: _retrain(env_id, out, expert_file, progress)))
     plan.append((f"{env_id}-trpo-eval-seed0",
                  lambda: _evaluation(env_id, expert(), budget, progress)))
-    for method in ("gan", "bc"):
-        plan.append((f"{env_id}-{method}-train",
-                     lambda m=method: _train(env_id, m, demo(), out, budget, progress)))
+    for method in METHODS[1:]:
+        if method == "gail":  # one seed at a time: each is minutes of acting in the environment
+            plan += [(f"{env_id}-gail-train-seed{seed}",
+                      lambda s=seed: _train_gail(env_id, s, demo(), out, budget, progress))
+                     for seed in range(budget.seeds)]
+        else:
+            plan.append((f"{env_id}-{method}-train",
+                         lambda m=method: _train(env_id, m, demo(), out, budget, progress)))
         for seed in range(budget.seeds):
             plan.append((f"{env_id}-{method}-eval-seed{seed}",
                          lambda m=method, s=seed: _evaluation(
-                             env_id, gan.load_policy(_policy_file(out, env_id, m, s), env_id),
-                             budget, progress)))
+                             env_id, load_policy(out, env_id, m, s), budget, progress)))
     for run_index in range(budget.timing_runs):
         plan.append((f"{env_id}-trpo-timing-run{run_index}",
                      lambda r=run_index: _time_trpo(env_id, r, budget, progress)))
@@ -137,6 +151,12 @@ def _env_plan(out: Path, units: Path, env_id: str, budget: Budget, retrain: bool
 
 def _policy_file(out: Path, env_id: str, method: str, seed: int) -> Path:
     return out / "policies" / env_id / f"{method}_seed{seed}.pt"
+
+
+def load_policy(out: Path, env_id: str, method: str, seed: int):
+    """One trained policy of a reproduction in ``out`` (any method but the expert)."""
+    path = _policy_file(out, env_id, method, seed)
+    return gail.load_policy(path, env_id) if method == "gail" else gan.load_policy(path, env_id)
 
 
 def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
@@ -152,15 +172,34 @@ def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
 
 def _train(env_id: str, method: str, demo: Demonstration, out: Path, budget: Budget,
            progress: bool) -> dict:
-    """All seeds of one method, trained together; each policy is saved atomically."""
+    """All seeds of one method, trained together; each policy is saved atomically.
+
+    ``method`` is a trainer ('gan' or 'bc'), optionally with '+mirror': the
+    demonstration then comes with its mirror image (``oneshot.symmetry``).
+    """
+    trainer_name, _, ingredient = method.partition("+")
+    demos = augment([demo], mirror(env_id)) if ingredient == "mirror" else [demo]
     config = gan.default_config(env_id, samples=budget.samples)
-    trainer = gan.train if method == "gan" else bc.train
-    result = trainer(config, demo, list(range(budget.seeds)), progress=progress)
+    trainer = gan.train if trainer_name == "gan" else bc.train
+    result = trainer(config, demos, list(range(budget.seeds)), progress=progress)
     for seed in range(budget.seeds):
         gan.save_policy(result.policy(seed), _policy_file(out, env_id, method, seed), method,
                         asdict(config), {"seed": seed, "demo_seed": demo.seed})
     return {"method": method, "seeds": budget.seeds, "samples": result.samples,
             "seconds": result.seconds, "config": asdict(config), "demo_seed": demo.seed,
+            "demo_return": demo.total_return}
+
+
+def _train_gail(env_id: str, seed: int, demo: Demonstration, out: Path, budget: Budget,
+                progress: bool) -> dict:
+    """One seed of GAIL on the demonstration; the policy is saved atomically."""
+    steps = {} if budget.gail_steps is None else {"total_steps": budget.gail_steps}
+    config = gail.default_config(env_id, seed=seed, **steps)
+    result = gail.train(config, [demo], progress=progress)
+    gail.save_policy(result, _policy_file(out, env_id, "gail", seed),
+                     {"seed": seed, "demo_seed": demo.seed})
+    return {"method": "gail", "seed": seed, "steps": result.steps, "seconds": result.seconds,
+            "config": asdict(config), "curve": result.curve, "demo_seed": demo.seed,
             "demo_return": demo.total_return}
 
 
@@ -193,12 +232,13 @@ def _time_gan(env_id: str, run_index: int, demo: Demonstration, budget: Budget,
 
 
 def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) -> dict:
-    """Collect the units into one results record (schema ``oneshot-reproduction/1``).
+    """Collect the units into one results record (schema ``oneshot-reproduction/2``).
 
     ``environments[env]["methods"][method]`` holds ``returns`` (per seed, per
     episode), ``seed_means``, ``mean``, ``std_episodes`` (over all episodes,
     as the paper reports), ``std_seeds``, ``ci95`` (bootstrap over seeds and
-    episodes) and ``train_minutes``; ``environments[env]["timing"][method]``
+    episodes) and ``train_minutes`` (all seeds); GAIL's row adds ``env_steps``
+    and ``curves`` per seed.  ``environments[env]["timing"][method]``
     holds each timing run and the mean and std of the minutes for 10^7.
     """
     units = out / "units"
@@ -211,7 +251,13 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
             returns = [read_unit(units / f"{env_id}-{method}-eval-seed{s}.json")["returns"]
                        for s in range(seeds)]
             row = return_statistics(returns)
-            if method != "trpo":
+            if method == "gail":
+                runs = [read_unit(units / f"{env_id}-gail-train-seed{s}.json")
+                        for s in range(budget.seeds)]
+                row["train_minutes"] = sum(run["seconds"] for run in runs) / 60
+                row["env_steps"] = [run["steps"] for run in runs]
+                row["curves"] = [run["curve"] for run in runs]
+            elif method != "trpo":
                 trained = read_unit(units / f"{env_id}-{method}-train.json")
                 row["train_minutes"] = trained["seconds"] / 60
                 row["samples"] = trained["samples"]

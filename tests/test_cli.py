@@ -41,6 +41,12 @@ def test_evaluate_random_cartpole_prints_json_with_100_returns():
         (["reproduce", "--env", "Acrobot-v1"], "invalid choice"),
         (["bench", "gan", "--samples", "0"], "positive integer"),
         (["study", "--out", "x", "--seeds", "-3"], "positive integer"),
+        (["study", "--out", "x", "--part", "everything"], "invalid choice"),
+        (["gail", "--env", "CartPole-v1", "--seed", "0", "--steps", "0", "--out", "x"],
+         "positive integer"),
+        (["gail", "--env", "CartPole-v1", "--seed", "0", "--demo", "missing.npz", "--out", "x"],
+         "missing.npz"),
+        (["gail", "--env", "Acrobot-v1", "--seed", "0", "--mirror", "--out", "x"], "Acrobot-v1"),
         ([], "COMMAND"),
     ],
 )
@@ -55,8 +61,8 @@ def test_bad_arguments_exit_2_with_one_line(args, words):
 def test_every_subcommand_has_help_and_json():
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {"expert", "demo", "imitate", "evaluate", "reproduce", "study",
-                             "execute", "bench"}
+    assert set(commands) == {"expert", "demo", "imitate", "gail", "evaluate", "reproduce",
+                             "study", "execute", "bench"}
     for name, sub in commands.items():
         assert sub.description, name
         assert "--json" in sub.format_help(), name
@@ -103,3 +109,15 @@ def test_bad_expert_and_demo_arguments(args, words):
     result = run(*args)
     assert result.returncode == 2 and words in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
+    result = run("gail", "--env", "CartPole-v1", "--seed", "0", "--steps", "2048", "--mirror",
+                 "--out", str(tmp_path), "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["steps"] == 2048 and summary["mirror"] is True
+    evaluated = run("evaluate", "--env", "CartPole-v1", "--policy", str(tmp_path / "policy.pt"),
+                    "--json")
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert json.loads(evaluated.stdout.strip().splitlines()[-1])["mean"] == summary["eval_mean"]

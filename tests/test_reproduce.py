@@ -9,7 +9,8 @@ from oneshot import gan, reproduce, study
 from oneshot.errors import OneshotError
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
-                        gan_timing_samples=2_000, trpo_timing_steps=2_048, quick=True)
+                        gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,
+                        quick=True)
 
 
 def test_the_pipeline_runs_end_to_end_and_writes_the_documented_schema(tmp_path):
@@ -19,7 +20,8 @@ def test_the_pipeline_runs_end_to_end_and_writes_the_documented_schema(tmp_path)
     assert set(results["provenance"]) >= {"git_commit", "packages", "cpu", "cores",
                                           "torch_threads", "date", "command"}
     methods = results["environments"]["CartPole-v1"]["methods"]
-    assert set(methods) == {"trpo", "gan", "bc"}
+    assert set(methods) == {"trpo", "gan", "bc", "gan+mirror", "bc+mirror", "gail"}
+    assert methods["gail"]["env_steps"] == [2_048] * TINY.seeds
     for method, row in methods.items():
         seeds = 1 if method == "trpo" else TINY.seeds
         assert len(row["returns"]) == seeds and len(row["returns"][0]) == TINY.episodes
