@@ -27,6 +27,7 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm.auto import tqdm
 
 from oneshot import bc, gail, gan, shipped, trpo
@@ -79,6 +80,9 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
     """Run (or resume) the protocol into ``out``; returns the results (see :func:`summarise`)."""
     arguments = {"budget": asdict(budget), "envs": list(envs), "retrain_expert": retrain_expert}
     _claim(out, arguments)
+    # as every unit's training sets it (oneshot.envs.seed_everything), so that the
+    # provenance reports it even when every unit was already done
+    torch.set_num_threads(1)
     units = out / "units"
     plan: list[tuple[str, Callable[[], dict]]] = []
     for env_id in envs:
