@@ -10,6 +10,10 @@ parts:
       - file: book/03_windows
       - file: book/04_gan
       - file: book/05_reproduction
+  - caption: Beyond the paper
+    numbered: true
+    chapters:
+      - file: book/06_beyond
   - caption: Back matter
     chapters:
       - file: book/references
