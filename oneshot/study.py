@@ -1,11 +1,14 @@
-"""The study behind the GAN's defaults: the choices the paper leaves open (chapter 4).
+"""The study behind the GAN's defaults: the choices the paper leaves open (chapters 4 and 6).
 
 The paper fixes the networks (2 x 32 units) and Adam's learning rate, and
 leaves open the window length m, the batch, the generator's loss, how a
 discrete action enters D, and which episode is the demonstration.  Each
 variant below changes one of these against a fixed base, and is trained for
 the full budget from five seeds, evaluated over the 100 evaluation episodes
-per seed.  ``python -m oneshot study --out DIR`` runs it; every finished
+per seed.  ``python -m oneshot study --out DIR`` runs it, and with
+``--part ablations`` chapter 6's ablations (:data:`ABLATIONS`: the window
+length, the number of demonstrations, the budget, the mirror image, and
+Pendulum's start state), whose points are variants too; every finished
 variant is written atomically to its own file, so an interrupted study
 resumes where it stopped, and a variant whose settings changed is refused
 rather than mixed in.
@@ -86,7 +89,6 @@ VARIANTS = {
         *BEYOND,
     ],
 }
-
 
 
 # --- chapter 6's ablations: one setting varied at a time, each point a Variant ---
@@ -182,6 +184,7 @@ def ablation_variants(env_id: str) -> list[Variant]:
 
 PARTS = {"defaults": lambda env_id: VARIANTS[env_id], "ablations": ablation_variants}
 """The study's two parts: chapter 4's choice of defaults, chapter 6's ablations."""
+
 
 def study_demonstration(env_id: str, demo_seed: int | None) -> Demonstration:
     """The shipped demonstration, or one recorded from the shipped expert at ``demo_seed``."""
