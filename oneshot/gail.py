@@ -35,14 +35,24 @@ compounds.  GAIL's agent acts, sees the states its own actions lead to, and D
 tells it which of those pairs look like the expert's, at the price of
 environment interaction (the paper's model needs none) and of an RL inner loop.
 
-What the reproduction measured (chapter 6; five seeds, 100 evaluation episodes
-each, the shipped demonstration): CartPole-v1 500.0 on every seed after
-200,704 environment steps (1.6 minutes for the five seeds); Pendulum-v1
--240.4 (seeds -211.7 to -289.4) after 2,002,944 steps each (13.7 minutes),
-against the expert's -155.3 and the paper's GAN's -313.35.  The settings in
-:data:`TUNED` came from single-seed sweeps of D's steps, minibatch, the reward
-form and a gradient penalty; on CartPole more D steps per iteration (16 on
-512-pair minibatches) made every seed reach 500 by 2e5 steps.
+What was measured (100 evaluation episodes on the fixed seeds, the shipped
+demonstration, seeds 0 to 4):
+
+- CartPole-v1, the defaults (D 16 steps on 512 pairs, the expert's TRPO
+  settings, 200,704 steps): 500.0 on every seed, alone or with the mirror
+  image; this is the reproduction's row (chapter 6).  The 'logit' reward
+  scores 9.1 to 9.3, below a random policy's 22.7: the agent learns to drop
+  the pole at once, eq. 6.3's bias at work, so 'gail' is the default.  With
+  a weaker D (8 steps on 256 pairs) returns reached 500 and then swung: the
+  demonstration's cart drifts left (x from 0 to -1.6 in 500 steps), and an
+  agent drawn towards those positions rushes left and leaves the track after
+  some 130 steps.  A smaller trust region (max_kl 0.01) and a gradient penalty
+  were tried in single sweeps; neither is needed at the default budget.
+- Pendulum-v1, 2,002,944 steps: -240.4 over the five seeds (-211.7 to
+  -289.4), -219.3 (-187.3 to -246.7) with the mirror image; the expert scores
+  -155.3, the paper's GAN -313.35.  Without early termination the two rewards
+  do alike (seed 0: -209.4 'logit', -211.7 'gail'); a gradient penalty of 0.1
+  did worse on seed 0 (-258.3).
 """
 
 import time
@@ -221,7 +231,8 @@ class GAILResult:
     discriminator: Discriminator
     curve: list[dict] = field(default_factory=list)
     """Per iteration: env steps, wall seconds, the mean TRUE return of the episodes
-    finished (reported, never learned from), mean D on agent and on expert pairs."""
+    finished (reported, never learned from), the mean D (after its update) on the
+    rollout's pairs and on the demonstrations', D's loss, TRPO's KL and acceptance."""
     steps: int = 0
     seconds: float = 0.0
 

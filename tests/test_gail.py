@@ -37,7 +37,7 @@ def _weights(result: gail.GAILResult) -> dict[str, torch.Tensor]:
     ("gradient_penalty", -1.0), ("max_kl", 0.0),
 ])
 def test_out_of_range_settings_are_refused(name, value):
-    with pytest.raises(OneshotError, match=name if name != "reward" else "reward"):
+    with pytest.raises(OneshotError, match=name):
         gail.default_config(ENV, **{name: value})
 
 
@@ -97,12 +97,12 @@ def test_the_rewards_trpo_sees_are_read_off_d(demo, monkeypatch):
         seen.append(rewards.clone())
         return advantages(rewards, *args)
 
-    def collect_once(*args):
+    def collect_spy(*args):
         rollout, obs = collect(*args)
         rollouts.append(rollout)
         return rollout, obs
 
-    monkeypatch.setattr(trpo, "collect_rollout", collect_once)
+    monkeypatch.setattr(trpo, "collect_rollout", collect_spy)
     monkeypatch.setattr(trpo, "gae", gae_spy)
     result = gail.train(_tiny(total_steps=1024, reward="gail"), demo)  # one iteration
     (rollout,), (rewards,) = rollouts, seen
