@@ -311,15 +311,12 @@ def train(config: GAILConfig, demos: Demonstrations, progress: bool = False) -> 
 # --- saving the policy -------------------------------------------------------------
 
 
-def _modules(actor: trpo.Actor, normalizer: trpo.ObservationNormalizer) -> nn.ModuleDict:
-    return nn.ModuleDict({"actor": actor, "normalizer": normalizer})
-
-
 def save_policy(result: GAILResult, path: str | Path, provenance: dict) -> None:
     """Write the imitating policy as a checkpoint of kind 'gail' (D is not kept)."""
     record = {"steps": result.steps, "seconds": result.seconds, **provenance}
+    modules = trpo.policy_modules(result.actor, result.normalizer)
     save_checkpoint(path, "gail", result.config.env_id, asdict(result.config),
-                    _modules(result.actor, result.normalizer).state_dict(), record)
+                    modules.state_dict(), record)
 
 
 def load_policy(path: str | Path, env_id: str | None = None) -> trpo.ExpertPolicy:
@@ -339,5 +336,5 @@ def load_policy(path: str | Path, env_id: str | None = None) -> trpo.ExpertPolic
     policy_config = config.policy
     actor = trpo.Actor(spaces, policy_config.hidden, policy_config.init_log_std)
     normalizer = trpo.ObservationNormalizer(spaces.obs_dim, policy_config.normalize_observations)
-    load_weights(_modules(actor, normalizer), record["state_dict"], path)
+    load_weights(trpo.policy_modules(actor, normalizer), record["state_dict"], path)
     return trpo.ExpertPolicy(spaces, actor, normalizer, record["provenance"])

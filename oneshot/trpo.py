@@ -472,7 +472,8 @@ class ExpertPolicy:
         return np.clip(action.numpy(), self.spaces.action_low, self.spaces.action_high)
 
 
-def _modules(actor: Actor, normalizer: ObservationNormalizer) -> nn.ModuleDict:
+def policy_modules(actor: Actor, normalizer: ObservationNormalizer) -> nn.ModuleDict:
+    """The networks a policy checkpoint holds (the expert's, and GAIL's in chapter 6)."""
     return nn.ModuleDict({"actor": actor, "normalizer": normalizer})
 
 
@@ -480,7 +481,7 @@ def save_expert(result: TRPOResult, path: str | Path, provenance: dict) -> None:
     """Write the expert as a checkpoint: weights, settings and how it was made."""
     record = {"steps": result.steps, "seconds": result.seconds, **provenance}
     save_checkpoint(path, "trpo", result.config.env_id, asdict(result.config),
-                    _modules(result.actor, result.normalizer).state_dict(), record)
+                    policy_modules(result.actor, result.normalizer).state_dict(), record)
 
 
 def load_expert(path: str | Path, env_id: str | None = None) -> ExpertPolicy:
@@ -495,7 +496,7 @@ def load_expert(path: str | Path, env_id: str | None = None) -> ExpertPolicy:
     spaces = env_spaces(config.env_id)
     actor = Actor(spaces, config.hidden, config.init_log_std)
     normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
-    load_weights(_modules(actor, normalizer), record["state_dict"], path)
+    load_weights(policy_modules(actor, normalizer), record["state_dict"], path)
     return ExpertPolicy(spaces, actor, normalizer, record["provenance"])
 
 
