@@ -157,14 +157,15 @@ def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
     """
     if not spaces.discrete:
         return torch.tanh(raw)
-    probabilities = torch.softmax(raw, dim=-1)
-    if discrete_input == "softmax":
-        return probabilities
+    logits = raw
     if discrete_input == "gumbel":
         noise = torch.stack([
             torch.rand(raw.shape[1:], generator=g) for g in generators
         ]).clamp_min(1e-10)
-        probabilities = torch.softmax(raw - torch.log(-torch.log(noise)), dim=-1)
+        logits = raw - torch.log(-torch.log(noise))
+    probabilities = torch.softmax(logits, dim=-1)
+    if discrete_input == "softmax":
+        return probabilities
     hard = F.one_hot(probabilities.argmax(-1), spaces.act_dim).to(raw.dtype)
     return probabilities + (hard - probabilities).detach()
 
@@ -271,16 +272,19 @@ class WindowBatches:
         else:
             self.streams = [random_passes(count, np.random.default_rng(s)) for s in seeds]
 
-    def next(self, size: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Timestep indices (K, padded size) of the next ``size`` pairs, and their weights."""
-        starts = [[next(stream) for _ in range(self.per_update)] for stream in self.streams]
+    def next(self, size: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Timestep indices (K, padded size) of the next ``size`` pairs, and their weights.
+
+        The weights are None when no pair is padding (every full batch of the defaults).
+        """
+        starts = [list(itertools.islice(stream, self.per_update)) for stream in self.streams]
         index = self.index[torch.as_tensor(starts)].reshape(len(starts), -1)[:, :size]
         padding = -size % ALIGN
+        if not padding:
+            return index, None
         weights = torch.ones(1, size + padding, 1)
-        if padding:
-            weights[:, size:] = 0.0
-            index = torch.cat([index, index[:, :1].expand(-1, padding)], dim=1)
-        return index, weights
+        weights[:, size:] = 0.0
+        return torch.cat([index, index[:, :1].expand(-1, padding)], dim=1), weights
 
 
 def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int, ...] = (0,),
@@ -312,6 +316,7 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
     d_optimizer = StackedAdam(discriminator, config.learning_rate)
     batches = WindowBatches([len(d) for d in as_list(demo)], config, stacked)
     result = GANResult(config, seeds, generator, discriminator, data)
+    expert_pairs = torch.cat([data.states, data.expert_actions], -1)
 
     record_every = max(1, config.samples // config.records)
     snapshot_every = config.samples // snapshots if snapshots else 0
@@ -336,19 +341,19 @@ def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int,
 
         # the discriminator's step: expert pairs against G's pairs, on the same
         # states, in one forward pass over both halves
-        pairs = torch.cat([torch.cat([states, data.expert_actions[index]], -1),
-                           torch.cat([states, fake.detach()], -1)], dim=1)
+        pairs = torch.cat([expert_pairs[index], torch.cat([states, fake.detach()], -1)], dim=1)
         expert_logits, fake_logits = discriminator(pairs).split(index.shape[1], dim=1)
         d_loss = discriminator_loss(expert_logits, fake_logits, weights)
         d_optimizer.zero_grad()
         d_loss.sum().backward()
         d_optimizer.step()
 
-        # the generator's step, through the updated discriminator
-        g_logits = discriminator(torch.cat([states, fake], -1))
+        # the generator's step, through the updated discriminator, which is frozen
+        # for it: the gradient reaches G's actions, D's weights take none
+        g_logits = discriminator(torch.cat([states, fake], -1), frozen=True)
         g_loss = generator_loss(g_logits, config.generator_loss, weights)
         g_optimizer.zero_grad()
-        g_loss.sum().backward(inputs=list(generator.parameters()))
+        g_loss.sum().backward()
         g_optimizer.step()
 
         with torch.no_grad():

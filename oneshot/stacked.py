@@ -5,10 +5,11 @@ other, five seeds cost five times one; but these networks are so small that a
 training step is dominated by fixed per-operation overhead, not arithmetic.
 :class:`StackedMLP` therefore holds K networks of the same shape as stacked
 weight tensors, shape (K, fan_in, fan_out), and evaluates all of them with one
-batched matrix multiply per layer.  Nothing is shared between the K slices: each
-has its own initialisation (from its own seed), its own data and its own Adam
-moments (Adam is element-wise), so slice k follows exactly the trajectory of a
-run of seed k on its own.
+batched matrix multiply per layer; the whole forward pass is one autograd node
+whose backward is written out (:class:`StackedForward`).  Nothing is shared
+between the K slices: each has its own initialisation (from its own seed), its
+own data and its own Adam moments (Adam is element-wise), so slice k follows
+exactly the trajectory of a run of seed k on its own.
 
 Exactly means bit for bit, which takes two precautions, both found by
 testing.  On some machines (MKL builds, CPUs) a batched product rounds a lone
@@ -28,25 +29,61 @@ import torch
 from torch import nn
 
 
-class Tanh(torch.autograd.Function):
-    """tanh(x) computed as 2 sigmoid(2x) - 1, with tanh's own backward.
+def tanh(x: torch.Tensor) -> torch.Tensor:
+    """tanh(x) computed as 2 sigmoid(2x) - 1.
 
     On this machine's torch build, ``torch.tanh`` of a float32 tensor runs
     about 2.5x slower than sigmoid plus two in-place arithmetic kernels
     (139 us against 54 us for 800 x 32 values, one thread), and the hidden
     activations are the largest item in a training step's profile.
     """
+    return torch.sigmoid(x * 2).mul_(2).sub_(1)
+
+
+class StackedForward(torch.autograd.Function):
+    """The K networks' forward pass as one autograd node, with its backward written out.
+
+    Left to autograd, every layer's product and activation is a node of its
+    own, and at these sizes the bookkeeping costs as much as the arithmetic.
+    The backward is the textbook one: for layer i, with input a_i, weight
+    W_i and the gradient g arriving at its output,
+
+        dL/dW_i = a_i^T g,   dL/db_i = sum of g over the batch,
+        dL/da_i = g W_i^T,   and through tanh,  g <- dL/da_i * (1 - a_i^2).
+
+    Each line calls the kernel autograd would call for that step, on the same
+    operands, so the gradients are the same bit for bit.
+    """
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
-        y = torch.sigmoid(x * 2).mul_(2).sub_(1)
-        ctx.save_for_backward(y)
-        return y
+    def forward(ctx, x: torch.Tensor, *parameters: torch.Tensor) -> torch.Tensor:
+        weights, biases = parameters[0::2], parameters[1::2]
+        layer_inputs = []
+        for i, (weight, bias) in enumerate(zip(weights, biases, strict=True)):
+            layer_inputs.append(x)
+            x = torch.baddbmm(bias, x, weight)
+            if i < len(weights) - 1:
+                x = tanh(x)
+        ctx.save_for_backward(*layer_inputs, *weights)
+        return x
 
     @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
-        (y,) = ctx.saved_tensors
-        return torch.ops.aten.tanh_backward(grad, y)
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
+        saved = ctx.saved_tensors
+        layers = len(saved) // 2
+        layer_inputs, weights = saved[:layers], saved[layers:]
+        wants_input, wants_parameters = ctx.needs_input_grad[0], any(ctx.needs_input_grad[1:])
+        parameter_grads: list[torch.Tensor | None] = [None] * (2 * layers)
+        for i in reversed(range(layers)):
+            if wants_parameters:
+                parameter_grads[2 * i] = layer_inputs[i].transpose(1, 2).bmm(grad)
+                parameter_grads[2 * i + 1] = grad.sum([1], keepdim=True)
+            if i == 0 and not wants_input:
+                break
+            grad = grad.bmm(weights[i].transpose(1, 2))
+            if i > 0:
+                grad = torch.ops.aten.tanh_backward(grad, layer_inputs[i])
+        return (grad if wants_input else None), *parameter_grads
 
 
 def stack_seeds(seeds: list[int], shapes: list[tuple[tuple[int, ...], int]]) -> list[int]:
@@ -110,13 +147,12 @@ class StackedMLP(nn.Module):
         """K, the number of stacked networks."""
         return self.weights[0].shape[0]
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(bias, x, weight)
-            if i < last:
-                x = Tanh.apply(x)
-        return x
+    def forward(self, x: torch.Tensor, frozen: bool = False) -> torch.Tensor:
+        """The K outputs.  ``frozen``: gradients flow back to ``x`` but not into the weights."""
+        parameters = [p for pair in zip(self.weights, self.biases, strict=True) for p in pair]
+        if frozen:
+            parameters = [p.detach() for p in parameters]
+        return StackedForward.apply(x, *parameters)
 
     def export(self, k: int) -> dict[str, torch.Tensor]:
         """Network k as the ``state_dict`` of ``oneshot.nets.mlp(sizes)``."""

@@ -177,3 +177,50 @@ def test_seeds_stay_identical_whichever_network_gets_the_pair_copy(cartpole_demo
     alone = gan.train(config, cartpole_demo, [5])
     for name, weight in alone.generator.export(0).items():
         assert torch.equal(together.generator.export(2)[name], weight), name
+
+
+class _AutogradTanh(torch.autograd.Function):
+    """The activation as autograd would see it, node by node: the reference."""
+
+    @staticmethod
+    def forward(ctx, x):
+        y = torch.sigmoid(x * 2).mul_(2).sub_(1)
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx, grad):
+        return torch.ops.aten.tanh_backward(grad, ctx.saved_tensors[0])
+
+
+def _autograd_forward(network, x):
+    for i, (weight, bias) in enumerate(zip(network.weights, network.biases, strict=True)):
+        x = torch.baddbmm(bias, x, weight)
+        if i < len(network.weights) - 1:
+            x = _AutogradTanh.apply(x)
+    return x
+
+
+@pytest.mark.parametrize("count", [1, 2, 5])
+def test_the_written_out_backward_equals_autograd_bit_for_bit(count):
+    from oneshot import stacked
+
+    generators = [torch.Generator().manual_seed(seed) for seed in range(count)]
+    network = stacked.StackedMLP([6, 32, 32, 1], generators)
+    x = torch.randn(count, 48, 6, generator=generators[0])
+    upstream = torch.randn(count, 48, 1, generator=generators[0])
+    gradients = []
+    for forward in (network.forward, lambda inputs: _autograd_forward(network, inputs)):
+        inputs = x.clone().requires_grad_(True)
+        network.zero_grad()
+        out = forward(inputs)
+        (out * upstream).sum().backward()
+        gradients.append([out, inputs.grad, *(p.grad.clone() for p in network.parameters())])
+    for written, reference in zip(*gradients, strict=True):
+        assert torch.equal(written, reference)
+
+    inputs = x.clone().requires_grad_(True)
+    network.zero_grad(set_to_none=True)
+    (network(inputs, frozen=True) * upstream).sum().backward()
+    assert torch.equal(inputs.grad, gradients[1][1])
+    assert all(p.grad is None for p in network.parameters())
