@@ -10,11 +10,13 @@ One module per idea, in the order the book meets them:
 ``trpo``        the TRPO expert (ch. 2), with ``nets``, ``checkpoints``, ``shipped``
 ``windows``     sub-demonstrations tau_k (ch. 3)
 ``gan``         the paper's GAN, G(s) -> a against D(s, a) (ch. 4), with ``stacked``
+``cores``       a stack's seeds split over the machine's cores (ch. 4)
 ``figures``     the chapters' figures and widgets (ch. 3 to 5)
 ``study``       the study behind the GAN's defaults (ch. 4)
 ``bc``          behavioural cloning with the same generator (ch. 5)
 ``reproduce``   Tables 1 and 2 end to end (ch. 5)
-``symmetry``    mirror images of a demonstration (ch. 4, beyond the paper)
+``symmetry``    mirror images of a demonstration (ch. 6, beyond the paper)
+``gail``        GAIL: the demonstration as TRPO's only reward (ch. 6)
 ``bench``       speed and quality benchmarks
 ``numerics``    the CPU-independent settings the notebooks run under
 ``cli``         ``python -m oneshot ...``

@@ -5,7 +5,6 @@ repeats its measurement, reports every run and the median, and compares the
 median with the target it was written for.
 """
 
-import os
 import platform
 import statistics
 import time
@@ -16,6 +15,7 @@ import torch
 import torch.nn.functional as F
 
 from oneshot import gan, shipped
+from oneshot.cores import cores, train_on_cores
 from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces, seed_everything
 from oneshot.evaluate import evaluate
@@ -32,7 +32,7 @@ TRPO_TARGETS = {
 def machine() -> dict:
     """What the numbers were measured on."""
     return {
-        "cpu": _cpu_model(), "cores": _core_count(),
+        "cpu": _cpu_model(), "cores": cores(),
         "torch_threads": torch.get_num_threads(), "python": platform.python_version(),
         "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
     }
@@ -47,10 +47,6 @@ def _cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown"
-
-
-def _core_count() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 def bench_trpo(repeats: int = 3, progress: bool = False) -> dict:
@@ -141,9 +137,12 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
 
     Per environment and repeat: the plain loop for ``plain_samples`` (its
     seconds for ``samples`` are extrapolated linearly, and marked so), the
-    trainer with one seed and with seeds 0..4 for ``samples`` each.  Every
-    trained policy is evaluated over the 100 evaluation episodes, so the
-    same run reports quality against the paper's Table 1.
+    trainer with one seed, and with seeds 0..4 for ``samples`` each, twice:
+    as one stack in this process, and split over the cores
+    (``oneshot.cores``), which must give the same weights.  The five-seed
+    target is checked against the split run, the way ``imitate`` trains
+    several seeds.  Every trained policy is evaluated over the 100 evaluation
+    episodes, so the same run reports quality against the paper's Table 1.
     """
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
     plain_samples = min(plain_samples, samples)
@@ -157,28 +156,44 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
             plain = plain_gan_loop(replace(config, samples=plain_samples), demo, repeat)
             one = gan.train(config, demo, [repeat], progress=progress)
             five = gan.train(config, demo, list(range(5)), progress=progress)
+            split = train_on_cores(gan.train, config, demo, list(range(5)), progress=progress)
             five_returns = [evaluate(env_id, five.policy(k)).mean for k in range(5)]
             runs.append({
                 "plain_samples_per_second": round(plain_samples / plain),
                 "plain_seconds_extrapolated": round(plain * samples / plain_samples, 1),
                 "one_seed_seconds": round(one.seconds, 1),
                 "one_seed_samples_per_second": round(samples / one.seconds),
-                "five_seeds_seconds": round(five.seconds, 1),
-                "five_seeds_samples_per_second": round(5 * samples / five.seconds),
+                "five_seeds_one_process_seconds": round(five.seconds, 1),
+                "five_seeds_seconds": round(split.seconds, 1),
+                "five_seeds_samples_per_second": round(5 * samples / split.seconds),
+                "five_seeds_split_is_identical": same_networks(five, split),
                 "one_seed_eval_mean": round(evaluate(env_id, one.policy()).mean, 2),
                 "five_seeds_eval_means": [round(r, 2) for r in five_returns],
                 "five_seeds_eval_mean": round(statistics.mean(five_returns), 2),
             })
         row = {key: statistics.median(r[key] for r in runs) for key in runs[0]
-               if not isinstance(runs[0][key], list)}
+               if not isinstance(runs[0][key], list | bool)}
+        row["five_seeds_split_is_identical"] = all(r["five_seeds_split_is_identical"]
+                                                   for r in runs)
         row["speedup_one_seed_vs_plain"] = round(
             row["plain_seconds_extrapolated"] / row["one_seed_seconds"], 2)
         row["speedup_five_seeds_vs_five_plain"] = round(
             5 * row["plain_seconds_extrapolated"] / row["five_seeds_seconds"], 2)
         row["meets_speed_targets"] = (row["one_seed_seconds"] <= GAN_TARGETS["one_seed_seconds"]
                                       and row["five_seeds_seconds"]
-                                      <= GAN_TARGETS["five_seeds_seconds"])
+                                      <= GAN_TARGETS["five_seeds_seconds"]
+                                      and row["five_seeds_split_is_identical"])
         row["meets_quality_target"] = row["five_seeds_eval_mean"] >= GAN_TARGETS[env_id]
         report["environments"][env_id] = {"runs": runs, "median": row}
     return report
 
+
+
+def same_networks(first: gan.GANResult, second: gan.GANResult) -> bool:
+    """Whether two runs of the same seeds ended with bit-identical G and D weights."""
+    return all(
+        torch.equal(a[name], b[name])
+        for network in ("generator", "discriminator")
+        for k in range(len(first.seeds))
+        for a, b in [(getattr(first, network).export(k), getattr(second, network).export(k))]
+        for name in a)

@@ -159,7 +159,8 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=_positive_int,
                         help=f"iterations per seed (default: {defaults.samples:.0e})")
     parser.add_argument("--seeds", type=_positive_int, default=1,
-                        help="train K seeds, SEED .. SEED+K-1, together (default: 1)")
+                        help="train K seeds, SEED .. SEED+K-1, stacked and split over the cores "
+                        "(default: 1)")
     parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
     parser.add_argument("--out", type=Path, required=True, help="folder for the policies")
     parser.add_argument("--mirror", action="store_true",
@@ -182,6 +183,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     from dataclasses import asdict
 
     from oneshot import bc, gan
+    from oneshot.cores import train_on_cores
 
     _check_output_dir(args.out, "summary.json", args.overwrite)
     demo_path, demo = _demonstrations(args)
@@ -189,7 +191,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     config = gan.default_config(args.env, **overrides)
     seeds = list(range(args.seed, args.seed + args.seeds))
     trainer = gan.train if args.method == "gan" else bc.train
-    result = trainer(config, demo, seeds, progress=True)
+    result = train_on_cores(trainer, config, demo, seeds, progress=True)
     policies = []
     for k, seed in enumerate(seeds):
         path = args.out / f"policy_seed{seed}.pt"
@@ -368,7 +370,10 @@ def _run_bench(args: argparse.Namespace) -> dict:
     for env_id, entry in report["environments"].items():
         row = entry["median"]
         print(f"{env_id}: one seed {row['one_seed_seconds']} s, five seeds "
-              f"{row['five_seeds_seconds']} s for {args.samples:.0e} samples each; plain loop "
+              f"{row['five_seeds_seconds']} s over the cores "
+              f"({row['five_seeds_one_process_seconds']} s in one process, identical: "
+              f"{row['five_seeds_split_is_identical']}) for {args.samples:.0e} samples each; "
+              f"plain loop "
               f"{row['plain_samples_per_second']} samples/s = {row['plain_seconds_extrapolated']} "
               f"s (extrapolated); speed-up x{row['speedup_one_seed_vs_plain']} (one seed), "
               f"x{row['speedup_five_seeds_vs_five_plain']} (five); return over five seeds "
