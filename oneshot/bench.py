@@ -188,7 +188,6 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
     return report
 
 
-
 def same_networks(first: gan.GANResult, second: gan.GANResult) -> bool:
     """Whether two runs of the same seeds ended with bit-identical G and D weights."""
     return all(

@@ -34,8 +34,8 @@ def tanh(x: torch.Tensor) -> torch.Tensor:
 
     On this machine's torch build, ``torch.tanh`` of a float32 tensor runs
     about 2.5x slower than sigmoid plus two in-place arithmetic kernels
-    (139 us against 54 us for 800 x 32 values, one thread), and the hidden
-    activations are the largest item in a training step's profile.
+    (139 us against 54 us for 800 x 32 values, one thread), and an update
+    evaluates six hidden layers.
     """
     return torch.sigmoid(x * 2).mul_(2).sub_(1)
 
@@ -43,10 +43,12 @@ def tanh(x: torch.Tensor) -> torch.Tensor:
 class StackedForward(torch.autograd.Function):
     """The K networks' forward pass as one autograd node, with its backward written out.
 
-    Left to autograd, every layer's product and activation is a node of its
-    own, and at these sizes the bookkeeping costs as much as the arithmetic.
-    The backward is the textbook one: for layer i, with input a_i, weight
-    W_i and the gradient g arriving at its output,
+    Chapter 4, "What a run costs".  Left to autograd, every layer's product
+    and activation is a node of its own, and at these sizes fixed costs per
+    node and kernel dominate: a GAN update on 16 pairs takes more than half
+    as long as one on 400.  The backward is the textbook one: for
+    layer i, with input a_i, weight W_i and the gradient g arriving at its
+    output,
 
         dL/dW_i = a_i^T g,   dL/db_i = sum of g over the batch,
         dL/da_i = g W_i^T,   and through tanh,  g <- dL/da_i * (1 - a_i^2).
