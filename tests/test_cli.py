@@ -121,3 +121,25 @@ def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
                     "--json")
     assert evaluated.returncode == 0, evaluated.stderr
     assert json.loads(evaluated.stdout.strip().splitlines()[-1])["mean"] == summary["eval_mean"]
+
+
+
+def test_imitate_splits_seeds_over_the_cores_and_saves_the_stacks_policies(tmp_path):
+    import torch
+
+    from oneshot import gan, shipped
+    from oneshot.demos import Demonstration
+
+    out = tmp_path / "gan"
+    result = run("imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "2", "--seed",
+                 "3", "--out", str(out), "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["seeds"] == [3, 4] and summary["samples"] == 2000
+    demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
+    states = torch.as_tensor(demo.observations)
+    stack = gan.train(gan.default_config("CartPole-v1", samples=2000), demo, [3, 4])
+    for k, seed in enumerate([3, 4]):
+        saved = gan.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
+        with torch.no_grad():
+            assert torch.equal(saved.generator(states), stack.policy(k).generator(states))
