@@ -94,7 +94,6 @@ class GAILConfig:
     discriminator_minibatch: int = 512
     """Agent pairs, and as many expert pairs, in one of D's minibatches."""
     gradient_penalty: float = 0.0
-    """Weight of a zero-centred penalty on |grad D|^2 between expert and agent pairs; 0: none."""
     """Weight of E||grad D's logit||^2 at points between expert and agent pairs (0: none);
     it keeps D smooth, so the reward it pays does not jump from one iteration to the next."""
     seed: int = 0
@@ -123,7 +122,7 @@ class GAILConfig:
 
 # Settings found in chapter 6's measurements; any other environment starts from the defaults.
 TUNED: dict[str, dict] = {
-    "CartPole-v1": dict(total_steps=200_000, max_kl=0.01, gradient_penalty=1.0),
+    "CartPole-v1": dict(total_steps=200_000),
     "Pendulum-v1": dict(total_steps=2_000_000),
 }
 
