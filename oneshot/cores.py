@@ -74,8 +74,6 @@ def merge(parts: list[Result]) -> Result:
             changes[field.name] = [seed for value in values for seed in value]
         elif field.name == "curves":
             changes[field.name] = [merge_record(records) for records in zip(*values, strict=True)]
-        elif field.name == "snapshots" and any(values):
-            raise ValueError("snapshots are kept only by a run in one process")
     return replace(parts[0], **changes)
 
 

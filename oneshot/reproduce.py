@@ -30,12 +30,13 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from oneshot import bc, gail, gan, shipped, trpo
+from oneshot import bc, gail, gan, policies, shipped, trpo
 from oneshot.bench import machine
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
 from oneshot.files import atomic_path, write_json
+from oneshot.policies import Policy
 from oneshot.symmetry import augment, mirror
 
 ENVIRONMENTS = ("Pendulum-v1", "CartPole-v1")
@@ -157,10 +158,9 @@ def _policy_file(out: Path, env_id: str, method: str, seed: int) -> Path:
     return out / "policies" / env_id / f"{method}_seed{seed}.pt"
 
 
-def load_policy(out: Path, env_id: str, method: str, seed: int):
+def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
     """One trained policy of a reproduction in ``out`` (any method but the expert)."""
-    path = _policy_file(out, env_id, method, seed)
-    return gail.load_policy(path, env_id) if method == "gail" else gan.load_policy(path, env_id)
+    return policies.load_policy(str(_policy_file(out, env_id, method, seed)), env_id)
 
 
 def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
