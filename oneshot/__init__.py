@@ -9,8 +9,7 @@ One module per idea, in the order the book meets them:
 ``render``      frames, filmstrips and animations (ch. 1)
 ``trpo``        the TRPO expert (ch. 2), with ``nets``, ``checkpoints``, ``shipped``
 ``windows``     sub-demonstrations tau_k (ch. 3)
-``gan``         the paper's GAN, G(s) -> a against D(s, a) (ch. 4), with ``stacked``
-``cores``       a stack's seeds split over the machine's cores (ch. 4)
+``gan``         the paper's GAN, G(s) -> a against D(s, a) (ch. 4), with ``batched``
 ``figures``     the chapters' figures and widgets (ch. 3 to 5)
 ``study``       the study behind the GAN's defaults (ch. 4)
 ``bc``          behavioural cloning with the same generator (ch. 5)
@@ -18,7 +17,6 @@ One module per idea, in the order the book meets them:
 ``symmetry``    mirror images of a demonstration (ch. 6, beyond the paper)
 ``gail``        GAIL: the demonstration as TRPO's only reward (ch. 6)
 ``bench``       speed and quality benchmarks
-``numerics``    the CPU-independent settings the notebooks run under
 ``cli``         ``python -m oneshot ...``
 ==============  ===========================================================
 """

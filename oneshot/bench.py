@@ -5,22 +5,17 @@ repeats its measurement, reports every run and the median, and compares the
 median with the target it was written for.
 """
 
+import os
 import platform
 import statistics
 import time
 from dataclasses import replace
 
-import numpy as np
 import torch
-import torch.nn.functional as F
 
 from oneshot import gan, shipped
-from oneshot.cores import cores, train_on_cores
 from oneshot.demos import Demonstration
-from oneshot.envs import env_spaces, seed_everything
 from oneshot.evaluate import evaluate
-from oneshot.nets import mlp
-from oneshot.windows import random_passes, window_indices
 
 TRPO_TARGETS = {
     # environment: (minimum steps per second of the whole loop, minimum mean return)
@@ -32,10 +27,15 @@ TRPO_TARGETS = {
 def machine() -> dict:
     """What the numbers were measured on."""
     return {
-        "cpu": _cpu_model(), "cores": cores(),
+        "cpu": _cpu_model(), "cores": _cores(),
         "torch_threads": torch.get_num_threads(), "python": platform.python_version(),
         "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
     }
+
+
+def _cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 def _cpu_model() -> str:
@@ -82,7 +82,7 @@ def bench_trpo(repeats: int = 3, progress: bool = False) -> dict:
 
 
 GAN_TARGETS = {
-    # seconds for 10^7 iterations: one seed alone, and five seeds together
+    # seconds for 10^7 iterations (a shorter run is scaled linearly): one seed, and five together
     "one_seed_seconds": 60.0,
     "five_seeds_seconds": 120.0,
     # the paper's Table 1: the mean return to reach, per environment
@@ -91,57 +91,15 @@ GAN_TARGETS = {
 }
 
 
-def plain_gan_loop(config: gan.GANConfig, demo: Demonstration, seed: int) -> float:
-    """The same GAN update written the plain eager way; returns its wall seconds.
-
-    One ``nn.Sequential`` per network, ``torch.optim.Adam`` with its defaults,
-    two discriminator passes and a fresh generator pass per update, a batch of
-    ``config.batch_size`` pairs from windows in random order: what one would
-    write first, kept here only as the yardstick for ``oneshot.gan.train``.
-    """
-    seed_everything(seed)
-    spaces = env_spaces(config.env_id)
-    data = gan.prepare(demo)
-    width = data.expert_actions.shape[1]
-    generator = mlp([spaces.obs_dim, *config.hidden, spaces.act_dim])
-    discriminator = mlp([spaces.obs_dim + width, *config.hidden, 1])
-    g_optimizer = torch.optim.Adam(generator.parameters(), lr=config.learning_rate)
-    d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.learning_rate)
-    windows = torch.as_tensor(window_indices(len(demo), config.window))
-    order = random_passes(len(windows), np.random.default_rng(seed))
-    torch_generator = [torch.Generator().manual_seed(seed)]
-    start, done = time.perf_counter(), 0
-    while done < config.samples:
-        index = windows[[next(order) for _ in range(config.windows_per_update)]].reshape(-1)
-        states, expert = data.states[index], data.expert_actions[index]
-        fake = gan.generated_actions(generator(states)[None], spaces, config.discrete_input,
-                                 torch_generator)[0]
-        d_loss = (F.softplus(-discriminator(torch.cat([states, expert], -1))).mean()
-                  + F.softplus(discriminator(torch.cat([states, fake.detach()], -1))).mean())
-        d_optimizer.zero_grad()
-        d_loss.backward()
-        d_optimizer.step()
-        fake = gan.generated_actions(generator(states)[None], spaces, config.discrete_input,
-                                 torch_generator)[0]
-        g_loss = F.softplus(-discriminator(torch.cat([states, fake], -1))).mean()
-        g_optimizer.zero_grad()
-        g_loss.backward()
-        g_optimizer.step()
-        done += len(index)
-    return time.perf_counter() - start
-
-
 def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 1_000_000,
               progress: bool = False) -> dict:
-    """Time ``oneshot.gan.train`` for one seed and for five, against the plain loop.
+    """Time the GAN's trainers for one seed and for five.
 
-    Per environment and repeat: the plain loop for ``plain_samples`` (its
-    seconds for ``samples`` are extrapolated linearly, and marked so), the
-    trainer with one seed, and with seeds 0..4 for ``samples`` each, twice:
-    as one stack in this process, and split over the cores
-    (``oneshot.cores``), which must give the same weights.  The five-seed
-    target is checked against the split run, the way ``imitate`` trains
-    several seeds.  Every trained policy is evaluated over the 100 evaluation
+    Per environment and repeat: the plain trainer ``oneshot.gan.train_plain``
+    for ``plain_samples`` (its seconds for ``samples`` are extrapolated
+    linearly, and marked so), and the batched ``oneshot.gan.train`` with
+    one seed and with seeds 0..4, the way ``imitate --seeds 5`` trains them,
+    for ``samples`` each.  Every trained policy is evaluated over the 100 evaluation
     episodes, so the same run reports quality against the paper's Table 1.
     """
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
@@ -153,46 +111,31 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
         config = gan.default_config(env_id, samples=samples)
         runs = []
         for repeat in range(repeats):
-            plain = plain_gan_loop(replace(config, samples=plain_samples), demo, repeat)
+            plain = gan.train_plain(replace(config, samples=plain_samples), demo, repeat).seconds
             one = gan.train(config, demo, [repeat], progress=progress)
             five = gan.train(config, demo, list(range(5)), progress=progress)
-            split = train_on_cores(gan.train, config, demo, list(range(5)), progress=progress)
             five_returns = [evaluate(env_id, five.policy(k)).mean for k in range(5)]
             runs.append({
                 "plain_samples_per_second": round(plain_samples / plain),
                 "plain_seconds_extrapolated": round(plain * samples / plain_samples, 1),
                 "one_seed_seconds": round(one.seconds, 1),
                 "one_seed_samples_per_second": round(samples / one.seconds),
-                "five_seeds_one_process_seconds": round(five.seconds, 1),
-                "five_seeds_seconds": round(split.seconds, 1),
-                "five_seeds_samples_per_second": round(5 * samples / split.seconds),
-                "five_seeds_split_is_identical": same_networks(five, split),
+                "five_seeds_seconds": round(five.seconds, 1),
+                "five_seeds_samples_per_second": round(5 * samples / five.seconds),
                 "one_seed_eval_mean": round(evaluate(env_id, one.policy()).mean, 2),
                 "five_seeds_eval_means": [round(r, 2) for r in five_returns],
                 "five_seeds_eval_mean": round(statistics.mean(five_returns), 2),
             })
         row = {key: statistics.median(r[key] for r in runs) for key in runs[0]
-               if not isinstance(runs[0][key], list | bool)}
-        row["five_seeds_split_is_identical"] = all(r["five_seeds_split_is_identical"]
-                                                   for r in runs)
+               if not isinstance(runs[0][key], list)}
         row["speedup_one_seed_vs_plain"] = round(
             row["plain_seconds_extrapolated"] / row["one_seed_seconds"], 2)
         row["speedup_five_seeds_vs_five_plain"] = round(
             5 * row["plain_seconds_extrapolated"] / row["five_seeds_seconds"], 2)
-        row["meets_speed_targets"] = (row["one_seed_seconds"] <= GAN_TARGETS["one_seed_seconds"]
-                                      and row["five_seeds_seconds"]
-                                      <= GAN_TARGETS["five_seeds_seconds"]
-                                      and row["five_seeds_split_is_identical"])
+        per_1e7 = 10_000_000 / samples  # the targets are for 10^7 iterations
+        row["meets_speed_targets"] = (
+            row["one_seed_seconds"] * per_1e7 <= GAN_TARGETS["one_seed_seconds"]
+            and row["five_seeds_seconds"] * per_1e7 <= GAN_TARGETS["five_seeds_seconds"])
         row["meets_quality_target"] = row["five_seeds_eval_mean"] >= GAN_TARGETS[env_id]
         report["environments"][env_id] = {"runs": runs, "median": row}
     return report
-
-
-def same_networks(first: gan.GANResult, second: gan.GANResult) -> bool:
-    """Whether two runs of the same seeds ended with bit-identical G and D weights."""
-    return all(
-        torch.equal(a[name], b[name])
-        for network in ("generator", "discriminator")
-        for k in range(len(first.seeds))
-        for a, b in [(getattr(first, network).export(k), getattr(second, network).export(k))]
-        for name in a)

@@ -159,7 +159,7 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=_positive_int,
                         help=f"iterations per seed (default: {defaults.samples:.0e})")
     parser.add_argument("--seeds", type=_positive_int, default=1,
-                        help="train K seeds, SEED .. SEED+K-1, stacked and split over the cores "
+                        help="train K seeds, SEED .. SEED+K-1, as one batched computation "
                         "(default: 1)")
     parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
     parser.add_argument("--out", type=Path, required=True, help="folder for the policies")
@@ -183,7 +183,6 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     from dataclasses import asdict
 
     from oneshot import bc, gan
-    from oneshot.cores import train_on_cores
 
     _check_output_dir(args.out, "summary.json", args.overwrite)
     demo_path, demo = _demonstrations(args)
@@ -191,7 +190,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     config = gan.default_config(args.env, **overrides)
     seeds = list(range(args.seed, args.seed + args.seeds))
     trainer = gan.train if args.method == "gan" else bc.train
-    result = train_on_cores(trainer, config, demo, seeds, progress=True)
+    result = trainer(config, demo, seeds, progress=True)
     policies = []
     for k, seed in enumerate(seeds):
         path = args.out / f"policy_seed{seed}.pt"
@@ -329,15 +328,13 @@ def _add_execute(parser: argparse.ArgumentParser) -> None:
 def _run_execute(args: argparse.Namespace) -> dict:
     import subprocess
 
-    from oneshot.numerics import portable_environment
-
     for notebook in args.notebooks:
         if notebook.suffix != ".ipynb" or not notebook.is_file():
             raise OneshotError(f"{notebook} is not a notebook file")
     for notebook in args.notebooks:
         command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
                    "--inplace", "--ExecutePreprocessor.timeout=900", str(notebook)]
-        if subprocess.run(command, env=portable_environment()).returncode != 0:
+        if subprocess.run(command).returncode != 0:
             raise OneshotError(f"{notebook} failed to execute; its file is unchanged")
         print(f"executed {notebook}")
     return {"executed": [str(n) for n in args.notebooks]}
@@ -370,10 +367,8 @@ def _run_bench(args: argparse.Namespace) -> dict:
     for env_id, entry in report["environments"].items():
         row = entry["median"]
         print(f"{env_id}: one seed {row['one_seed_seconds']} s, five seeds "
-              f"{row['five_seeds_seconds']} s over the cores "
-              f"({row['five_seeds_one_process_seconds']} s in one process, identical: "
-              f"{row['five_seeds_split_is_identical']}) for {args.samples:.0e} samples each; "
-              f"plain loop "
+              f"{row['five_seeds_seconds']} s for "
+              f"{args.samples:.0e} samples each; plain trainer "
               f"{row['plain_samples_per_second']} samples/s = {row['plain_seconds_extrapolated']} "
               f"s (extrapolated); speed-up x{row['speedup_one_seed_vs_plain']} (one seed), "
               f"x{row['speedup_five_seeds_vs_five_plain']} (five); return over five seeds "
@@ -400,7 +395,7 @@ _COMMANDS: dict[str, tuple[str, Callable, Callable]] = {
              _run_gail),
     "evaluate": ("evaluate a policy over N seeded episodes", _add_evaluate, _run_evaluate),
     "reproduce": ("reproduce the paper's Tables 1 and 2", _add_reproduce, _run_reproduce),
-    "execute": ("execute chapters in place under the portable numerics of the tests",
+    "execute": ("execute chapters in place, as nbval runs them",
                 _add_execute, _run_execute),
     "study": ("run the study behind the GAN's defaults, or chapter 6's ablations", _add_study,
               _run_study),

@@ -205,7 +205,7 @@ def update_discriminator(discriminator: Discriminator, optimizer, agent: torch.T
         fake = agent[torch.randint(len(agent), (size,), generator=generator)]
         real = expert[torch.randint(len(expert), (size,), generator=generator)]
         logits = discriminator(torch.cat([real, fake]))
-        loss = discriminator_loss(logits[:size, None][None], logits[size:, None][None])[0]
+        loss = discriminator_loss(logits[:size, None], logits[size:, None])  # eq. 6.1, as eq. 4.1
         if config.gradient_penalty:
             mix = torch.rand(size, 1, generator=generator)
             between = (mix * real + (1 - mix) * fake).requires_grad_(True)

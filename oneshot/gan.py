@@ -30,31 +30,37 @@ sample.  The trained policy is deterministic: the squashed output, or the argmax
 
 Work is counted in iterations = state-action samples processed by one update
 (one discriminator step and one generator step on the same batch), so 10^7
-iterations is a definite budget.  K seeds train together (``oneshot.stacked``).
+iterations is a definite budget.
+
+Two trainers run this one algorithm.  :func:`train_plain` is one seed written
+the plain way, two ``nn.Sequential`` networks, ``torch.optim.Adam`` and
+autograd: chapter 4's listing.  :func:`train` is K seeds at once, batched
+(``oneshot.batched``), for the studies; the tests hold it to the plain one
+within tolerances.
 """
 
-import itertools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 from tqdm.auto import tqdm
 
+from oneshot.batched import BatchedMLP
 from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
 from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.errors import OneshotError
 from oneshot.nets import mlp
-from oneshot.stacked import StackedAdam, StackedMLP, stack_seeds
-from oneshot.windows import random_passes, window_indices
+from oneshot.windows import ORDERS, demonstration_windows, window_order
 
 GENERATOR_LOSSES = ("non-saturating", "saturating")
 DISCRETE_INPUTS = ("straight-through", "gumbel", "softmax")
-ORDERS = ("random", "sequential")
 
 
 @dataclass(frozen=True)
@@ -128,7 +134,7 @@ def prepare(demos: Demonstrations) -> DemoTensors:
     """Standardise the states (the networks' inputs) and encode the expert's actions.
 
     Several demonstrations are laid end to end, in order; windows never
-    cross from one to the next (:class:`WindowBatches`).
+    cross from one to the next (``oneshot.windows.demonstration_windows``).
     """
     demos = as_list(demos)
     spaces = env_spaces(demos[0].env_id)
@@ -149,20 +155,23 @@ def to_unit(actions: torch.Tensor, spaces: EnvSpaces) -> torch.Tensor:
 
 
 def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
-                      generators: list[torch.Generator]) -> torch.Tensor:
+                      noise: torch.Generator | list[torch.Generator]) -> torch.Tensor:
     """G's output as D's action input, differentiable in G's weights.
 
     Box: tanh, i.e. the action squashed into the bounds and expressed on D's
-    [-1, 1] scale.  Discrete: see the module docstring.
+    [-1, 1] scale.  Discrete: see the module docstring.  ``noise`` draws the
+    Gumbel noise: one generator for one seed's (B, actions), or one per seed
+    for K seeds' (K, B, actions).
     """
     if not spaces.discrete:
         return torch.tanh(raw)
     logits = raw
     if discrete_input == "gumbel":
-        noise = torch.stack([
-            torch.rand(raw.shape[1:], generator=g) for g in generators
-        ]).clamp_min(1e-10)
-        logits = raw - torch.log(-torch.log(noise))
+        if isinstance(noise, torch.Generator):
+            uniform = torch.rand(raw.shape, generator=noise)
+        else:
+            uniform = torch.stack([torch.rand(raw.shape[1:], generator=g) for g in noise])
+        logits = raw - torch.log(-torch.log(uniform.clamp_min(1e-10)))
     probabilities = torch.softmax(logits, dim=-1)
     if discrete_input == "softmax":
         return probabilities
@@ -173,29 +182,21 @@ def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
 # --- the objective ---------------------------------------------------------------
 
 
-def discriminator_loss(expert_logits: torch.Tensor, generated_logits: torch.Tensor,
-                       weights: torch.Tensor | None = None) -> torch.Tensor:
-    """-L(G, D) of eq. 4.1 per seed: D maximises log D(expert) + log(1 - D(generated)).
+def discriminator_loss(expert_logits: torch.Tensor, generated_logits: torch.Tensor
+                       ) -> torch.Tensor:
+    """-L(G, D) of eq. 4.1: D maximises log D(expert) + log(1 - D(generated)).
 
     With D = sigmoid(logit): -log D = softplus(-logit), -log(1 - D) = softplus(logit).
-    Logits in, shape (K, B, 1); out, shape (K,): each seed's own mean loss.
+    Logits of shape (B, 1) give a number; (K, B, 1), each seed's own mean loss, (K,).
     """
-    return batch_mean(F.softplus(-expert_logits) + F.softplus(generated_logits), weights)
+    return (F.softplus(-expert_logits) + F.softplus(generated_logits)).mean(dim=(-2, -1))
 
 
-def generator_loss(generated_logits: torch.Tensor, kind: str,
-                   weights: torch.Tensor | None = None) -> torch.Tensor:
-    """G's loss per seed, eq. 4.3 (non-saturating) or eq. 4.2 (saturating)."""
+def generator_loss(generated_logits: torch.Tensor, kind: str) -> torch.Tensor:
+    """G's loss, eq. 4.3 (non-saturating) or eq. 4.2 (saturating); shapes as for D's."""
     if kind == "saturating":
-        return batch_mean(-F.softplus(generated_logits), weights)
-    return batch_mean(F.softplus(-generated_logits), weights)
-
-
-def batch_mean(values: torch.Tensor, weights: torch.Tensor | None) -> torch.Tensor:
-    """Mean over each seed's batch, (K, B, 1) -> (K,), skipping padding (weight 0)."""
-    if weights is None:
-        return values.mean(dim=(1, 2))
-    return (values * weights).sum(dim=(1, 2)) / weights.sum()
+        return -F.softplus(generated_logits).mean(dim=(-2, -1))
+    return F.softplus(-generated_logits).mean(dim=(-2, -1))
 
 
 # --- training --------------------------------------------------------------------
@@ -203,12 +204,13 @@ def batch_mean(values: torch.Tensor, weights: torch.Tensor | None) -> torch.Tens
 
 @dataclass
 class GANResult:
-    """K trained generators (one per seed), their loss curves and the cost."""
+    """K trained generators (one per seed), their discriminators, loss curves and the cost."""
 
     config: GANConfig
     seeds: list[int]
-    generator: StackedMLP
-    discriminator: StackedMLP
+    generators: list[dict[str, torch.Tensor]]
+    """Per seed, G's weights as the ``state_dict`` of ``oneshot.nets.mlp``."""
+    discriminators: list[dict[str, torch.Tensor]]
     data: DemoTensors
     curves: list[dict] = field(default_factory=list)
     """Per record: samples so far and, per seed, mean D and G losses and D's outputs."""
@@ -218,7 +220,7 @@ class GANResult:
 
     def policy(self, k: int = 0, snapshot: int | None = None) -> "GeneratorPolicy":
         """The deterministic policy of the k-th seed, at the end or at a snapshot."""
-        weights = (self.generator.export(k) if snapshot is None
+        weights = (self.generators[k] if snapshot is None
                    else self.snapshots[snapshot]["generator"][k])
         return export_policy(weights, self.data, env_spaces(self.config.env_id),
                              self.config.hidden)
@@ -237,153 +239,164 @@ def check_demo(config: GANConfig, demos: Demonstrations) -> None:
                 f"window m={config.window} is longer than the demonstration (T={len(demo)})")
 
 
-ALIGN = 16
-"""Per-seed batches are padded to a multiple of this many samples (see WindowBatches)."""
+def initial_networks(config: GANConfig, data: DemoTensors, seed: int
+                     ) -> tuple[nn.Sequential, nn.Sequential]:
+    """G and D as their seed makes them: ``torch.manual_seed(seed)``, then G, then D.
 
-
-def padded_batch_sizes(config: GANConfig) -> list[int]:
-    """Every per-seed batch size the run will see, after padding: full batches and the last."""
-    sizes = {config.batch_size if config.samples >= config.batch_size else config.samples,
-             config.samples % config.batch_size or config.batch_size}
-    return sorted(size + -size % ALIGN for size in sizes)
-
-
-class WindowBatches:
-    """Per seed, batches of sub-demonstrations in a fresh random order every pass.
-
-    (Or, with ``order='sequential'``, in the episode's own order, cyclically.)
-
-    Each batch is padded with weight-0 copies of its first pair to a multiple of
-    16 samples.  Vectorised CPU kernels finish a tensor's last few elements
-    with scalar code that rounds slightly differently; with every seed's slice a
-    multiple of the vector width, slice k of a K-seed batch meets exactly the
-    same kernels as a run of seed k alone.
+    Both trainers start from here, so seed k of :func:`train` starts from the
+    weights :func:`train_plain` starts from; BC's generator (``oneshot.bc``) too.
     """
-
-    def __init__(self, lengths: list[int], config: GANConfig, seeds: list[int]):
-        offsets = np.cumsum([0, *lengths[:-1]])
-        self.index = torch.as_tensor(np.concatenate([
-            window_indices(length, config.window) + offset
-            for length, offset in zip(lengths, offsets, strict=True)]))
-        self.per_update = config.windows_per_update
-        count = len(self.index)
-        if config.order == "sequential":
-            self.streams = [itertools.cycle(range(count)) for _ in seeds]
-        else:
-            self.streams = [random_passes(count, np.random.default_rng(s)) for s in seeds]
-
-    def next(self, size: int) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Timestep indices (K, padded size) of the next ``size`` pairs, and their weights.
-
-        The weights are None when no pair is padding (every full batch of the defaults).
-        """
-        starts = [list(itertools.islice(stream, self.per_update)) for stream in self.streams]
-        index = self.index[torch.as_tensor(starts)].reshape(len(starts), -1)[:, :size]
-        padding = -size % ALIGN
-        if not padding:
-            return index, None
-        weights = torch.ones(1, size + padding, 1)
-        weights[:, size:] = 0.0
-        return torch.cat([index, index[:, :1].expand(-1, padding)], dim=1), weights
+    spaces = env_spaces(config.env_id)
+    torch.manual_seed(seed)
+    generator = mlp([spaces.obs_dim, *config.hidden, spaces.act_dim])
+    discriminator = mlp([spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1])
+    return generator, discriminator
 
 
-def train(config: GANConfig, demo: Demonstrations, seeds: list[int] | tuple[int, ...] = (0,),
+def demo_windows(config: GANConfig, demos: Demonstrations) -> torch.Tensor:
+    """The timesteps of every sub-demonstration tau_k, one row each (chapter 3)."""
+    return torch.as_tensor(demonstration_windows([len(d) for d in as_list(demos)],
+                                                 config.window))
+
+
+class Curves:
+    """Loss curves: means of per-update values over each stretch of ``samples / records``."""
+
+    def __init__(self, config: GANConfig):
+        self.every = max(1, config.samples // config.records)
+        self.last, self.next = config.samples, self.every
+        self.records: list[dict] = []
+        self.totals: dict[str, torch.Tensor] = {}
+        self.updates = 0
+
+    def add(self, samples: int, **values: torch.Tensor) -> None:
+        """One update's values, each a number or one per seed; a record when one is due."""
+        for name, value in values.items():
+            self.totals[name] = self.totals.get(name, 0) + value.detach().reshape(-1)
+        self.updates += 1
+        if samples >= self.next or samples == self.last:
+            self.records.append({"samples": samples, **{
+                name: (total / self.updates).tolist() for name, total in self.totals.items()}})
+            self.totals, self.updates, self.next = {}, 0, self.next + self.every
+
+
+def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANResult:
+    """The paper's GAN for one seed, written plainly: chapter 4's listing, eqs. 4.1 to 4.3.
+
+    :func:`train` is the same algorithm for several seeds at once.
+    """
+    check_demo(config, demos)
+    spaces = env_spaces(config.env_id)
+    seed_everything(seed)
+    data = prepare(demos)  # standardised states, and the expert's actions as D sees them
+    G, D = initial_networks(config, data, seed)
+    g_optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate)
+    d_optimizer = torch.optim.Adam(D.parameters(), lr=config.learning_rate)
+    windows = demo_windows(config, demos)  # row k: the timesteps of tau_k
+    order = window_order(len(windows), config.order, seed)  # a fresh random order each pass
+    noise = torch.Generator().manual_seed(seed)  # Gumbel noise, for a discrete action
+    curves, samples, start = Curves(config), 0, time.perf_counter()
+    while samples < config.samples:
+        t = windows[list(islice(order, config.windows_per_update))].flatten()
+        t = t[: config.samples - samples]  # the last batch may be cut short
+        s, a_expert = data.states[t], data.expert_actions[t]
+        a_generated = generated_actions(G(s), spaces, config.discrete_input, noise)
+
+        # D's step: ascend L(G, D) of eq. 4.1, the expert's pairs towards 1, G's towards 0
+        expert_logits = D(torch.cat([s, a_expert], -1))
+        generated_logits = D(torch.cat([s, a_generated.detach()], -1))
+        d_loss = discriminator_loss(expert_logits, generated_logits)
+        d_optimizer.zero_grad()
+        d_loss.backward()
+        d_optimizer.step()
+
+        # G's step, through the updated D: descend eq. 4.3 (or 4.2, the saturating form)
+        g_loss = generator_loss(D(torch.cat([s, a_generated], -1)), config.generator_loss)
+        g_optimizer.zero_grad()
+        g_loss.backward()  # D's weights get gradients too; its next step zeroes them
+        g_optimizer.step()
+
+        samples += len(t)
+        curves.add(samples, d_loss=d_loss, g_loss=g_loss,
+                   d_expert=torch.sigmoid(expert_logits).mean(),
+                   d_generated=torch.sigmoid(generated_logits).mean())
+    return GANResult(config, [seed], [G.state_dict()], [D.state_dict()], data, curves.records,
+                     samples=samples, seconds=time.perf_counter() - start)
+
+
+def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
           progress: bool = False, snapshots: int = 0) -> GANResult:
-    """Train one generator and discriminator per seed on ``demo``, all K at once.
+    """:func:`train_plain`'s algorithm for K seeds at once, batched (chapter 4, "What a run costs").
 
-    ``snapshots`` > 0 keeps that many copies of the networks over training
-    (for chapter 4's animation of D).  Deterministic per seed, and slice k
-    equals a run with ``seeds=[seeds[k]]``.
+    Seed k starts from the weights, and reads the windows and the noise, that
+    ``train_plain(config, demos, seeds[k])`` would.  ``snapshots`` > 0 keeps
+    that many copies of the networks along training (chapter 4's animation
+    of D).  Deterministic per seed on one machine.
     """
-    check_demo(config, demo)
+    check_demo(config, demos)
     spaces = env_spaces(config.env_id)
     seeds = list(seeds)
     seed_everything(seeds[0])  # fixes the thread count: results must not depend on it
-    data = prepare(demo)
-    g_sizes = (spaces.obs_dim, *config.hidden, spaces.act_dim)
-    d_sizes = (spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1)
-    # G and D are stacked separately: a copy of the last seed, where this machine
-    # needs one (oneshot.stacked), is added only to the network that needs it
-    batch_sizes = padded_batch_sizes(config)
-    g_shapes = [(g_sizes, batch) for batch in batch_sizes]
-    d_shapes = [(d_sizes, b) for batch in batch_sizes for b in (batch, 2 * batch)]
-    stacked = stack_seeds(seeds, g_shapes + d_shapes)
-    g_count = len(stack_seeds(seeds, g_shapes))
-    torch_generators = [torch.Generator().manual_seed(s) for s in stacked]
-    generator = StackedMLP(list(g_sizes), torch_generators[:g_count])
-    discriminator = StackedMLP(list(d_sizes), torch_generators)
-    g_optimizer = StackedAdam(generator, config.learning_rate)
-    d_optimizer = StackedAdam(discriminator, config.learning_rate)
-    batches = WindowBatches([len(d) for d in as_list(demo)], config, stacked)
-    result = GANResult(config, seeds, generator, discriminator, data)
-    expert_pairs = torch.cat([data.states, data.expert_actions], -1)
-
-    record_every = max(1, config.samples // config.records)
+    data = prepare(demos)
+    networks = [initial_networks(config, data, seed) for seed in seeds]
+    G = BatchedMLP([g for g, _ in networks])
+    D = BatchedMLP([d for _, d in networks])
+    # fused: Adam's arithmetic in one kernel per tensor, not a dozen; a fifth of an update
+    g_optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate, fused=True)
+    d_optimizer = torch.optim.Adam(D.parameters(), lr=config.learning_rate, fused=True)
+    windows = demo_windows(config, demos)
+    orders = [window_order(len(windows), config.order, seed) for seed in seeds]
+    noise = [torch.Generator().manual_seed(seed) for seed in seeds]
+    result = GANResult(config, seeds, [], [], data)
+    curves = Curves(config)
     snapshot_every = config.samples // snapshots if snapshots else 0
-    totals = torch.zeros(4, len(stacked))
-    count, next_record, next_snapshot = 0, record_every, 0
+    next_snapshot = 0
     bar = tqdm(total=config.samples, desc=f"GAN {config.env_id}", unit="sample",
                disable=not progress)
     start = time.perf_counter()
     while result.samples < config.samples:
         if snapshot_every and result.samples >= next_snapshot:
-            result.snapshots.append(_snapshot(result))
+            result.snapshots.append(_snapshot(result.samples, G, D))
             next_snapshot += snapshot_every
         size = min(config.batch_size, config.samples - result.samples)
-        index, weights = batches.next(size)
-        states = data.states[index]
-        # G's actions, computed once: detached for D's step, attached for G's own
-        # (G has not changed in between, so they are the same actions)
-        fake = generated_actions(generator(states[:g_count]), spaces, config.discrete_input,
-                                 torch_generators[:g_count])
-        if g_count < len(stacked):  # D's extra copy sees the last seed's actions, no gradient
-            fake = torch.cat([fake, fake[-1:].detach()])
+        t = torch.stack([windows[list(islice(order, config.windows_per_update))].flatten()[:size]
+                         for order in orders])  # (K, B): each seed's own windows
+        s, a_expert = data.states[t], data.expert_actions[t]
+        a_generated = generated_actions(G(s), spaces, config.discrete_input, noise)
 
-        # the discriminator's step: expert pairs against G's pairs, on the same
-        # states, in one forward pass over both halves
-        pairs = torch.cat([expert_pairs[index], torch.cat([states, fake.detach()], -1)], dim=1)
-        expert_logits, fake_logits = discriminator(pairs).split(index.shape[1], dim=1)
-        d_loss = discriminator_loss(expert_logits, fake_logits, weights)
+        # D's step, on the expert's pairs and G's in one batched pass; summing the K
+        # seeds' losses gives each seed's weights the gradient of its own loss
+        pairs = torch.cat([torch.cat([s, a_expert], -1),
+                           torch.cat([s, a_generated.detach()], -1)], dim=1)
+        expert_logits, generated_logits = D(pairs).split(size, dim=1)
+        d_loss = discriminator_loss(expert_logits, generated_logits)
         d_optimizer.zero_grad()
         d_loss.sum().backward()
         d_optimizer.step()
 
-        # the generator's step, through the updated discriminator, which is frozen
-        # for it: the gradient reaches G's actions, D's weights take none
-        g_logits = discriminator(torch.cat([states, fake], -1), frozen=True)
-        g_loss = generator_loss(g_logits, config.generator_loss, weights)
+        # G's step through the updated D, frozen: no gradient for D's weights
+        g_logits = D(torch.cat([s, a_generated], -1), frozen=True)
+        g_loss = generator_loss(g_logits, config.generator_loss)
         g_optimizer.zero_grad()
         g_loss.sum().backward()
         g_optimizer.step()
 
-        with torch.no_grad():
-            totals += torch.stack([d_loss, g_loss,
-                                   batch_mean(torch.sigmoid(expert_logits), weights),
-                                   batch_mean(torch.sigmoid(fake_logits), weights)])
-        count += 1
         result.samples += size
+        curves.add(result.samples, d_loss=d_loss, g_loss=g_loss,
+                   d_expert=torch.sigmoid(expert_logits).mean(dim=(1, 2)),
+                   d_generated=torch.sigmoid(generated_logits).mean(dim=(1, 2)))
         bar.update(size)
-        if result.samples >= next_record or result.samples == config.samples:
-            means = (totals[:, : len(seeds)] / count).tolist()
-            result.curves.append({
-                "samples": result.samples, "d_loss": means[0], "g_loss": means[1],
-                "d_expert": means[2], "d_generated": means[3],
-            })
-            totals.zero_()
-            count, next_record = 0, next_record + record_every
     bar.close()
     result.seconds = time.perf_counter() - start
     if snapshots:
-        result.snapshots.append(_snapshot(result))
+        result.snapshots.append(_snapshot(result.samples, G, D))
+    result.generators, result.discriminators = G.state_dicts(), D.state_dicts()
+    result.curves = curves.records
     return result
 
 
-def _snapshot(result: GANResult) -> dict:
-    return {
-        "samples": result.samples,
-        "generator": [result.generator.export(k) for k in range(len(result.seeds))],
-        "discriminator": [result.discriminator.export(k) for k in range(len(result.seeds))],
-    }
+def _snapshot(samples: int, G: BatchedMLP, D: BatchedMLP) -> dict:
+    return {"samples": samples, "generator": G.state_dicts(), "discriminator": D.state_dicts()}
 
 
 def default_config(env_id: str, **overrides) -> GANConfig:
@@ -396,8 +409,8 @@ def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, en
                          observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """D(s, a), the probability that (s, a) is the expert's, for raw states and actions.
 
-    ``weights`` is one exported discriminator (a snapshot, or
-    ``result.discriminator.export(k)``); states are standardised and actions
+    ``weights`` is one discriminator's (a snapshot's, or
+    ``result.discriminators[k]``); states are standardised and actions
     encoded exactly as in training (chapter 4's heatmap of D).
     """
     spaces = env_spaces(env_id)
@@ -451,7 +464,7 @@ class GeneratorPolicy:
 
 def export_policy(weights: dict[str, torch.Tensor], data: DemoTensors, spaces: EnvSpaces,
                   hidden: tuple[int, ...]) -> GeneratorPolicy:
-    """One exported generator (``StackedMLP.export(k)`` or a snapshot's) as a standalone policy."""
+    """One generator's weights (``GANResult.generators[k]`` or a snapshot's) as a policy."""
     generator = Generator(spaces, hidden)
     generator.net.load_state_dict(weights)
     generator.state_mean.copy_(data.state_mean)

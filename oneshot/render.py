@@ -62,7 +62,13 @@ def _downscale(frames: np.ndarray, factor: int) -> np.ndarray:
     blocks = frames[:, :height, :width].reshape(
         count, height // factor, factor, width // factor, factor, channels
     )
-    return blocks.mean(axis=(2, 4)).round().astype(np.uint8)
+    # summed offset by offset in integers: a strided float mean of a 500-frame episode
+    # took half a minute; the sum is exact, so the rounding is the mean's
+    total = np.zeros((count, height // factor, width // factor, channels), dtype=np.uint32)
+    for i in range(factor):
+        for j in range(factor):
+            total += blocks[:, :, i, :, j]
+    return np.round(total / factor**2).astype(np.uint8)
 
 
 def crop_to_content(frames: np.ndarray, margin: int = 8) -> np.ndarray:

@@ -14,6 +14,7 @@ m = T gives the one window that is the whole episode; m = 1 gives every pair
 on its own.  Every pair belongs to at least one window.
 """
 
+import itertools
 from collections.abc import Iterator
 
 import numpy as np
@@ -43,6 +44,19 @@ def window_indices(length: int, m: int) -> np.ndarray:
     return np.arange(count)[:, None] + np.arange(m)[None, :]
 
 
+def demonstration_windows(lengths: list[int], m: int) -> np.ndarray:
+    """Every window of several demonstrations laid end to end, as rows of timestep indices.
+
+    The demonstrations' arrays are concatenated in order (``oneshot.gan.prepare``);
+    row j holds one tau_k's m indices into that concatenation, and no window
+    crosses from one demonstration into the next.  One demonstration gives
+    :func:`window_indices`.
+    """
+    offsets = np.cumsum([0, *lengths[:-1]])
+    return np.concatenate([window_indices(length, m) + offset
+                           for length, offset in zip(lengths, offsets, strict=True)])
+
+
 def sub_demonstrations(demo: Demonstration, m: int) -> tuple[np.ndarray, np.ndarray]:
     """All windows tau_k of ``demo``: states (T-m+1, m, obs_dim) and actions (T-m+1, m, ...)."""
     index = window_indices(len(demo), m)
@@ -60,3 +74,20 @@ def random_passes(count: int, rng: np.random.Generator) -> Iterator[int]:
         raise OneshotError(f"need at least one window, got {count}")
     while True:
         yield from rng.permutation(count).tolist()
+
+
+ORDERS = ("random", "sequential")
+
+
+def window_order(count: int, order: str, seed: int) -> Iterator[int]:
+    """The window starts one training run reads, forever.
+
+    'random' is the paper's order (:func:`random_passes`, drawn from ``seed``);
+    'sequential' is the episode's own, k = 0, 1, 2, ... and around again,
+    chapter 3's counter-example.
+    """
+    if order == "sequential":
+        return itertools.cycle(range(count))
+    if order == "random":
+        return random_passes(count, np.random.default_rng(seed))
+    raise OneshotError(f"window order must be one of {ORDERS}, got {order!r}")

@@ -1,15 +1,4 @@
-"""Shared fixtures: tiny environments with spaces oneshot must refuse or accept.
-
-First of all, the portable floating-point settings of ``oneshot.numerics``
-go into this process's environment, which nbval's kernels inherit: the
-notebooks are compared under the settings they were executed with.
-"""
-
-import os
-
-from oneshot.numerics import PORTABLE_NUMERICS
-
-os.environ.update(PORTABLE_NUMERICS)
+"""Shared fixtures: tiny environments with spaces oneshot must refuse or accept."""
 
 import gymnasium as gym
 import numpy as np

@@ -124,7 +124,7 @@ def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
 
 
 
-def test_imitate_splits_seeds_over_the_cores_and_saves_the_stacks_policies(tmp_path):
+def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_path):
     import torch
 
     from oneshot import gan, shipped
@@ -138,8 +138,9 @@ def test_imitate_splits_seeds_over_the_cores_and_saves_the_stacks_policies(tmp_p
     assert summary["seeds"] == [3, 4] and summary["samples"] == 2000
     demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
     states = torch.as_tensor(demo.observations)
-    stack = gan.train(gan.default_config("CartPole-v1", samples=2000), demo, [3, 4])
+    config = gan.default_config("CartPole-v1", samples=2000)
+    trained = gan.train(config, demo, [3, 4])  # the same machine: the same numbers exactly
     for k, seed in enumerate([3, 4]):
         saved = gan.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
         with torch.no_grad():
-            assert torch.equal(saved.generator(states), stack.policy(k).generator(states))
+            assert torch.equal(saved.generator(states), trained.policy(k).generator(states))

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -11,32 +13,34 @@ from oneshot.policies import RandomPolicy, load_policy
 
 
 def test_generator_and_discriminator_have_the_papers_shapes(cartpole_demo):
-    result = gan.train(gan.default_config("CartPole-v1", samples=100), cartpole_demo, [0])
-    shapes = [tuple(w.shape[1:]) for w in result.generator.weights]
-    assert shapes == [(4, 32), (32, 32), (32, 2)]
-    shapes = [tuple(w.shape[1:]) for w in result.discriminator.weights]
-    assert shapes == [(4 + 2, 32), (32, 32), (32, 1)]
+    config = gan.default_config("CartPole-v1", samples=100)
+    for result in (gan.train(config, cartpole_demo, [0]), gan.train_plain(config, cartpole_demo)):
+        shapes = [tuple(result.generators[0][f"{i}.weight"].shape) for i in (0, 2, 4)]
+        assert shapes == [(32, 4), (32, 32), (2, 32)]
+        shapes = [tuple(result.discriminators[0][f"{i}.weight"].shape) for i in (0, 2, 4)]
+        assert shapes == [(32, 4 + 2), (32, 32), (1, 32)]
     config = gan.GANConfig("CartPole-v1")
     assert config.hidden == (32, 32) and config.learning_rate == 3e-4
 
 
 def test_one_discriminator_step_moves_toward_separating_the_pairs(cartpole_demo):
     spaces = env_spaces("CartPole-v1")
+    config = gan.default_config("CartPole-v1")
     data = gan.prepare(cartpole_demo)
-    generators = [torch.Generator().manual_seed(0)]
-    generator = gan.StackedMLP([4, 32, 32, 2], generators)
-    discriminator = gan.StackedMLP([6, 32, 32, 1], generators)
+    generator, discriminator = gan.initial_networks(config, data, seed=0)
     optimizer = torch.optim.Adam(discriminator.parameters(), lr=3e-4)
-    states, expert = data.states[None], data.expert_actions[None]
-    fake = gan.generated_actions(generator(states), spaces, "straight-through", generators)
+    states, expert = data.states, data.expert_actions
+    fake = gan.generated_actions(generator(states), spaces, "straight-through",
+                                 torch.Generator())
 
     def loss():
         return gan.discriminator_loss(discriminator(torch.cat([states, expert], -1)),
                                       discriminator(torch.cat([states, fake.detach()], -1)))
 
     before = loss()
+    assert before.shape == ()
     optimizer.zero_grad()
-    before.sum().backward()
+    before.backward()
     optimizer.step()
     assert loss().item() < before.item()
 
@@ -73,31 +77,68 @@ def test_samples_are_honoured_exactly(cartpole_demo):
     assert bc.train(config, cartpole_demo, [0]).samples == 1_000
 
 
-@pytest.mark.parametrize(("window", "per_update", "samples", "discrete_input"),
-                         [(10, 4, 3_000, "straight-through"), (7, 3, 2_999, "gumbel"),
-                          (50, 8, 4_000, "softmax")])
-def test_batched_seeds_equal_separate_runs(cartpole_demo, pendulum_demo, window, per_update,
-                                           samples, discrete_input):
+def _max_difference(first: dict, second: dict) -> float:
+    return max((first[name] - second[name]).abs().max().item() for name in first)
+
+
+@pytest.mark.parametrize(("window", "per_update", "samples", "discrete_input", "loss"),
+                         [(50, 8, 40_000, "gumbel", "non-saturating"),
+                          (10, 4, 4_000, "straight-through", "saturating"),
+                          (7, 3, 2_099, "softmax", "non-saturating")])
+def test_the_batched_trainer_follows_the_plain_one_over_100_updates(
+        cartpole_demo, pendulum_demo, window, per_update, samples, discrete_input, loss):
+    """Same weights, windows and noise per seed; only the rounding may differ."""
     for demo in (cartpole_demo, pendulum_demo):
         config = gan.default_config(demo.env_id, samples=samples, window=window,
-                                    windows_per_update=per_update, discrete_input=discrete_input)
-        together = gan.train(config, demo, [3, 4, 5])
-        for k, seed in enumerate([3, 4, 5]):
-            alone = gan.train(config, demo, [seed])
-            for name, weight in alone.generator.export(0).items():
-                assert torch.equal(together.generator.export(k)[name], weight), (seed, name)
-        cloned = bc.train(config, demo, [3, 4, 5])
-        alone = bc.train(config, demo, [5])
-        for name, weight in alone.generator.export(0).items():
-            assert torch.equal(cloned.generator.export(2)[name], weight), name
+                                    windows_per_update=per_update, records=100,
+                                    discrete_input=discrete_input, generator_loss=loss)
+        batched = gan.train(config, demo, [3, 4, 5])
+        plain = gan.train_plain(config, demo, seed=4)
+        assert len(plain.curves) == len(batched.curves) == -(-samples // config.batch_size)
+        for plain_point, batched_point in zip(plain.curves, batched.curves, strict=True):
+            assert plain_point["samples"] == batched_point["samples"]
+            for key in ("d_loss", "g_loss", "d_expert", "d_generated"):
+                assert plain_point[key][0] == pytest.approx(batched_point[key][1], abs=1e-5)
+        for name in ("generators", "discriminators"):
+            assert _max_difference(getattr(plain, name)[0], getattr(batched, name)[1]) < 1e-5
+        cloned, alone = bc.train(config, demo, [3, 4, 5]), bc.train_plain(config, demo, seed=5)
+        assert _max_difference(alone.generators[0], cloned.generators[2]) < 1e-5
+        for plain_point, batched_point in zip(alone.curves, cloned.curves, strict=True):
+            assert plain_point["loss"][0] == pytest.approx(batched_point["loss"][2], abs=1e-5)
 
 
-def test_gumbel_runs_are_deterministic_per_seed(cartpole_demo):
-    config = gan.default_config("CartPole-v1", samples=2_000, discrete_input="gumbel")
-    first = gan.train(config, cartpole_demo, [1, 2])
-    second = gan.train(config, cartpole_demo, [2])
-    for name, weight in second.generator.export(0).items():
-        torch.testing.assert_close(first.generator.export(1)[name], weight, rtol=0, atol=0)
+def test_the_tolerance_above_catches_a_trainer_that_differs(cartpole_demo):
+    """The comparison can fail: one step of another learning rate is caught at once."""
+    config = gan.default_config("CartPole-v1", samples=4_000, window=10, windows_per_update=4)
+    batched = gan.train(config, cartpole_demo, [0])
+    plain = gan.train_plain(replace(config, learning_rate=3.3e-4), cartpole_demo, seed=0)
+    assert _max_difference(plain.generators[0], batched.generators[0]) > 1e-5
+
+
+def test_both_trainers_score_alike_over_five_seeds(cartpole_demo):
+    """At a modest budget the two trainers' policies are draws of one process."""
+    config = gan.default_config("CartPole-v1", samples=200_000)
+    batched = gan.train(config, cartpole_demo, range(5))
+    scores = {"batched": [evaluate("CartPole-v1", batched.policy(k), episodes=20).mean
+                          for k in range(5)],
+              "plain": [evaluate("CartPole-v1", gan.train_plain(config, cartpole_demo, k).policy(),
+                                 episodes=20).mean for k in range(5)]}
+    means = {name: np.mean(values) for name, values in scores.items()}
+    spread = np.sqrt(sum(np.var(values, ddof=1) / 5 for values in scores.values()))
+    assert abs(means["batched"] - means["plain"]) <= 3 * spread + 10, scores
+    random_mean = evaluate("CartPole-v1", RandomPolicy("CartPole-v1"), episodes=20).mean
+    assert min(means.values()) > 2 * random_mean, scores
+
+
+def test_one_seed_repeats_exactly_on_one_machine(cartpole_demo, pendulum_demo):
+    for demo in (cartpole_demo, pendulum_demo):
+        config = gan.default_config(demo.env_id, samples=2_000)
+        for first, second in ((gan.train(config, demo, [1, 2]), gan.train(config, demo, [1, 2])),
+                              (gan.train_plain(config, demo, 2), gan.train_plain(config, demo, 2)),
+                              (bc.train(config, demo, [1, 2]), bc.train(config, demo, [1, 2]))):
+            assert first.curves == second.curves
+            for a, b in zip(first.generators, second.generators, strict=True):
+                assert all(torch.equal(a[name], b[name]) for name in a)
 
 
 def test_a_demonstration_of_another_env_or_a_window_too_long(cartpole_demo, pendulum_demo):
@@ -147,80 +188,3 @@ def test_record_then_imitate_is_deterministic():
     first = gan.train(config, demo, [0]).policy(0)(demo.observations)
     second = gan.train(config, demo, [0]).policy(0)(demo.observations)
     np.testing.assert_array_equal(first, second)
-
-
-def test_stacks_are_padded_to_even_only_where_a_lone_network_rounds_differently(monkeypatch):
-    from oneshot import stacked
-
-    shapes = [((4, 32, 32, 2), 400)]
-    monkeypatch.setattr(stacked, "lone_network_is_exact", lambda sizes, batch: False)
-    assert stacked.stack_seeds([1, 2, 3], shapes) == [1, 2, 3, 3]
-    assert stacked.stack_seeds([1, 2], shapes) == [1, 2]
-    monkeypatch.setattr(stacked, "lone_network_is_exact", lambda sizes, batch: True)
-    assert stacked.stack_seeds([1, 2, 3], shapes) == [1, 2, 3]
-
-
-@pytest.mark.parametrize("padded", ["generator", "discriminator", "both"])
-def test_seeds_stay_identical_whichever_network_gets_the_pair_copy(cartpole_demo, monkeypatch,
-                                                                  padded):
-    from oneshot import stacked
-
-    obs_dim = cartpole_demo.observations.shape[1]
-
-    def exact(sizes, batch):
-        is_generator = sizes[0] == obs_dim
-        return not (padded == "both" or (padded == "generator") == is_generator)
-
-    monkeypatch.setattr(stacked, "lone_network_is_exact", exact)
-    config = gan.default_config("CartPole-v1", samples=1_200)
-    together = gan.train(config, cartpole_demo, [3, 4, 5])
-    alone = gan.train(config, cartpole_demo, [5])
-    for name, weight in alone.generator.export(0).items():
-        assert torch.equal(together.generator.export(2)[name], weight), name
-
-
-class _AutogradTanh(torch.autograd.Function):
-    """The activation as autograd would see it, node by node: the reference."""
-
-    @staticmethod
-    def forward(ctx, x):
-        y = torch.sigmoid(x * 2).mul_(2).sub_(1)
-        ctx.save_for_backward(y)
-        return y
-
-    @staticmethod
-    def backward(ctx, grad):
-        return torch.ops.aten.tanh_backward(grad, ctx.saved_tensors[0])
-
-
-def _autograd_forward(network, x):
-    for i, (weight, bias) in enumerate(zip(network.weights, network.biases, strict=True)):
-        x = torch.baddbmm(bias, x, weight)
-        if i < len(network.weights) - 1:
-            x = _AutogradTanh.apply(x)
-    return x
-
-
-@pytest.mark.parametrize("count", [1, 2, 5])
-def test_the_written_out_backward_equals_autograd_bit_for_bit(count):
-    from oneshot import stacked
-
-    generators = [torch.Generator().manual_seed(seed) for seed in range(count)]
-    network = stacked.StackedMLP([6, 32, 32, 1], generators)
-    x = torch.randn(count, 48, 6, generator=generators[0])
-    upstream = torch.randn(count, 48, 1, generator=generators[0])
-    gradients = []
-    for forward in (network.forward, lambda inputs: _autograd_forward(network, inputs)):
-        inputs = x.clone().requires_grad_(True)
-        network.zero_grad()
-        out = forward(inputs)
-        (out * upstream).sum().backward()
-        gradients.append([out, inputs.grad, *(p.grad.clone() for p in network.parameters())])
-    for written, reference in zip(*gradients, strict=True):
-        assert torch.equal(written, reference)
-
-    inputs = x.clone().requires_grad_(True)
-    network.zero_grad(set_to_none=True)
-    (network(inputs, frozen=True) * upstream).sum().backward()
-    assert torch.equal(inputs.grad, gradients[1][1])
-    assert all(p.grad is None for p in network.parameters())

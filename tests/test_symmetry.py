@@ -76,14 +76,12 @@ def test_an_environment_without_a_builtin_mirror_is_a_clear_error():
 
 
 def test_windows_of_several_demonstrations_never_cross_between_them(cartpole_demo):
-    from oneshot import gan
+    from oneshot.windows import demonstration_windows
 
-    config = gan.default_config("CartPole-v1", window=20)
     lengths = [len(cartpole_demo), 37]
-    batches = gan.WindowBatches(lengths, config, [0])
-    starts = batches.index[:, 0].numpy()
-    ends = batches.index[:, -1].numpy()
-    assert len(batches.index) == (lengths[0] - 19) + (lengths[1] - 19)
+    index = demonstration_windows(lengths, 20)
+    starts, ends = index[:, 0], index[:, -1]
+    assert len(index) == (lengths[0] - 19) + (lengths[1] - 19)
     assert not np.any((starts < lengths[0]) & (ends >= lengths[0]))
 
 
