@@ -14,7 +14,7 @@ anything uses them, and says in one sentence what is wrong.
 
 import json
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Container, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -161,22 +161,22 @@ def _validate(demo: Demonstration, spaces: EnvSpaces) -> None:
 
 
 def play_episode(
-    env: gym.Env, policy: Policy, seed: int, render: bool = False
+    env: gym.Env, policy: Policy, seed: int, render: Container[int] = ()
 ) -> Iterator[tuple[np.ndarray, np.ndarray, float, np.ndarray | None]]:
     """Yield (s_t, a_t, r_t, frame of s_t) for one episode from ``reset(seed=seed)``.
 
     The episode ends when the environment terminates it (CartPole's pole
-    falls) or truncates it at the time limit T.  The frame is None unless
-    ``render`` is set (the env must then be made with ``render_mode="rgb_array"``).
+    falls) or truncates it at the time limit T.  The frame is None unless t
+    is in ``render`` (the env must then be made with ``render_mode="rgb_array"``).
     """
     obs, _ = env.reset(seed=seed)
-    done = False
+    done, t = False, 0
     while not done:
-        frame = env.render() if render else None
+        frame = env.render() if t in render else None
         action = np.asarray(policy(obs[None].astype(np.float32)))[0]
         next_obs, reward, terminated, truncated, _ = env.step(action)
         yield obs, action, float(reward), frame
-        obs, done = next_obs, terminated or truncated
+        obs, done, t = next_obs, terminated or truncated, t + 1
 
 
 def record_demonstration(

@@ -21,34 +21,46 @@ from oneshot.policies import Policy
 
 @dataclass(frozen=True)
 class RenderedEpisode:
-    """One episode with a frame per state: frames[t] shows observations[t]."""
+    """One episode, with a frame of the states at ``frame_steps``: frames[i] shows
+    observations[frame_steps[i]] (every state, unless fewer were asked for)."""
 
     frames: np.ndarray
-    """Shape (T, H, W, 3), uint8."""
+    """Shape (frames, H, W, 3), uint8."""
+    frame_steps: np.ndarray
     observations: np.ndarray
     actions: np.ndarray
     rewards: np.ndarray
 
+    def frame(self, t: int) -> np.ndarray:
+        """The frame of timestep t, which must be one of ``frame_steps``."""
+        (index,) = np.flatnonzero(self.frame_steps == t)
+        return self.frames[index]
+
 
 def render_episode(
-    env_id: str, policy: Policy, seed: int, max_steps: int | None = None, shrink: int = 2
+    env_id: str, policy: Policy, seed: int, max_steps: int | None = None, shrink: int = 2,
+    frames_at: Sequence[int] | None = None,
 ) -> RenderedEpisode:
-    """Play ``policy`` from ``reset(seed=seed)`` and keep every frame.
+    """Play ``policy`` from ``reset(seed=seed)`` and keep the frames of ``frames_at`` (all).
 
-    ``shrink`` averages shrink x shrink blocks of pixels, so a 200-frame
-    animation stays a few hundred kilobytes in the notebook, and the frames
-    are cropped to what the episode ever draws.
+    Drawing a frame costs more than the step itself, so a filmstrip of a few
+    timesteps asks for those alone.  ``shrink`` averages shrink x shrink
+    blocks of pixels, so a 200-frame animation stays a few hundred kilobytes
+    in the notebook, and the frames are cropped to what they ever draw.
     """
     env = make_env(env_id, seed=seed, render_mode="rgb_array")
+    wanted = range(env.spec.max_episode_steps) if frames_at is None else set(frames_at)
     steps = []
-    for step in play_episode(env, policy, seed, render=True):
+    for step in play_episode(env, policy, seed, render=wanted):
         steps.append(step)
         if max_steps is not None and len(steps) >= max_steps:
             break
     env.close()
     observations, actions, rewards, frames = zip(*steps, strict=True)
+    frame_steps = [t for t, frame in enumerate(frames) if frame is not None]
     return RenderedEpisode(
-        crop_to_content(_downscale(np.stack(frames), shrink)),
+        crop_to_content(_downscale(np.stack([frames[t] for t in frame_steps]), shrink)),
+        np.asarray(frame_steps),
         np.asarray(observations),
         np.asarray(actions),
         np.asarray(rewards),
@@ -110,7 +122,7 @@ def filmstrip(
 
 
 def animation_html(
-    frames: np.ndarray, fps: int = 25, every: int = 1, size: float = 3.0, title: str | None = None
+    frames: np.ndarray, fps: float = 25, every: int = 1, size: float = 3.0, title: str | None = None
 ) -> str:
     """A playable HTML animation of ``frames`` (matplotlib's ``to_jshtml``).
 
@@ -150,7 +162,7 @@ def explorer_view(
     frame_ax = fig.add_subplot(grid[:, 0])
     states_ax = fig.add_subplot(grid[0, 1])
     action_ax = fig.add_subplot(grid[1, 1], sharex=states_ax)
-    frame_ax.imshow(episode.frames[t])
+    frame_ax.imshow(episode.frame(t))
     frame_ax.set_axis_off()
     frame_ax.set_title(f"t = {t}", fontsize=10)
     steps = np.arange(len(episode.observations))
@@ -203,7 +215,8 @@ def comparison_filmstrip(
     The same timesteps in every row, so the rows can be compared column by
     column: the layout of the paper's Figures 3 and 4.
     """
-    episodes = {name: render_episode(env_id, policy, seed) for name, policy in policies.items()}
+    episodes = {name: render_episode(env_id, policy, seed, frames_at=steps)
+                for name, policy in policies.items()}
     height, frame_width = next(iter(episodes.values())).frames.shape[1:3]
     panel = width / len(steps)
     fig, axes = plt.subplots(
@@ -215,8 +228,8 @@ def comparison_filmstrip(
         for ax, step in zip(row, steps, strict=True):
             ax.set_xticks([])
             ax.set_yticks([])
-            if step < len(episode.frames):
-                ax.imshow(episode.frames[step])
+            if step < len(episode.rewards):
+                ax.imshow(episode.frame(step))
                 ax.set_title(f"t = {step}, return so far {returns[step]:.0f}", fontsize=7)
             else:
                 ax.set_title(f"t = {step}: episode over", fontsize=7)

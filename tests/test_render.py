@@ -1,4 +1,5 @@
 import matplotlib
+import numpy as np
 
 from oneshot.policies import RandomPolicy
 from oneshot.render import animation_html, filmstrip, render_episode
@@ -19,3 +20,14 @@ def test_filmstrip_and_animation():
     assert fig.axes[1].get_title() == "t = 2" and not fig.axes[4].images
     html = animation_html(episode.frames, fps=10)
     assert html.count("data:image/png;base64") == 6
+
+
+def test_an_episode_can_draw_only_the_frames_asked_for():
+    policy = RandomPolicy("CartPole-v1", seed=0)
+    every = render_episode("CartPole-v1", policy, seed=3)
+    some = render_episode("CartPole-v1", RandomPolicy("CartPole-v1", seed=0), seed=3,
+                          frames_at=[0, 4, 9, 10_000])
+    np.testing.assert_array_equal(some.observations, every.observations)
+    assert some.frame_steps.tolist() == [0, 4, 9] and len(some.frames) == 3
+    assert len(every.frames) == len(every.observations)
+    assert some.frame(4).shape[2] == 3
