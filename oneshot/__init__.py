@@ -1,24 +1,41 @@
 """oneshot: imitation learning from a single demonstration, the code of the book.
 
-One module per idea, in the order the book meets them:
+One module per idea, in the order the book meets them.  Imports run
+downward only: foundations, then algorithms, then experiments, then the
+figures and the command line.
 
 ==============  ===========================================================
+*foundations*
+``paper``       the paper's own numbers, Tables 1 and 2
 ``envs``        environments and seeding (chapter 1)
 ``demos``       the single demonstration D, recorded, saved, validated (ch. 1)
+``policies``    what a policy is; the random policy (ch. 1)
 ``evaluate``    scoring a policy over 100 seeded episodes (ch. 1)
 ``render``      frames, filmstrips and animations (ch. 1)
-``trpo``        the TRPO expert (ch. 2), with ``nets``, ``checkpoints``, ``shipped``
 ``windows``     sub-demonstrations tau_k (ch. 3)
-``gan``         the paper's GAN, G(s) -> a against D(s, a) (ch. 4), with ``batched``
-``figures``     the chapters' figures and widgets (ch. 3 to 5)
-``study``       the study behind the GAN's defaults (ch. 4)
+``symmetry``    mirror images of a demonstration (ch. 6)
+(helpers)       ``nets``, ``batched``, ``checkpoints``, ``files``, ``shipped``,
+                ``provenance``, ``errors``
+*algorithms*
+``trpo``        the TRPO expert (ch. 2), and GAIL's policy learner (ch. 6)
+``imitation``   what every imitator shares: data, windows, G as a policy (ch. 3 to 6)
+``gan``         the paper's GAN, G(s) -> a against D(s, a) (ch. 4)
 ``bc``          behavioural cloning with the same generator (ch. 5)
-``reproduce``   Tables 1 and 2 end to end (ch. 5)
-``symmetry``    mirror images of a demonstration (ch. 6, beyond the paper)
-``gail``        GAIL: the demonstration as TRPO's only reward (ch. 6)
+``gail``        GAIL: D's opinion as TRPO's only reward (ch. 6)
+*experiments*
+``methods``     every method by name: train and save, load any checkpoint
+``study``       the study behind the GAN's defaults, and the ablations (ch. 4, 6)
+``reproduce``   Tables 1 and 2 end to end (ch. 5, 6)
 ``bench``       speed and quality benchmarks
+*on top*
+``figures``     the chapters' figures and widgets (ch. 3 to 6)
 ``cli``         ``python -m oneshot ...``
 ==============  ===========================================================
+
+:func:`results_dir` finds the book's committed results.
 """
 
+from oneshot.shipped import results_dir
+
+__all__ = ["results_dir"]
 __version__ = "0.1.0"

@@ -15,34 +15,43 @@ As for the GAN, :func:`train_plain` is one seed written plainly and
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from itertools import islice
+from dataclasses import dataclass, field, replace
 
 import torch
 from tqdm.auto import tqdm
 
 from oneshot.batched import BatchedMLP
 from oneshot.envs import env_spaces, seed_everything
-from oneshot.gan import (
+from oneshot.imitation import (
     Curves,
     Demonstrations,
     DemoTensors,
-    GANConfig,
     GeneratorPolicy,
-    check_demo,
-    demo_windows,
+    ImitationConfig,
+    WindowBatches,
+    check_demonstrations,
     export_policy,
-    initial_networks,
+    initial_generator,
     prepare,
 )
-from oneshot.windows import window_order
+
+
+@dataclass(frozen=True)
+class BCConfig(ImitationConfig):
+    """Every setting of one BC run: exactly the GAN's shared ones, with no D to configure."""
+
+
+def default_config(env_id: str, **overrides) -> BCConfig:
+    """The GAN study's shared defaults for ``env_id``, with ``overrides`` applied."""
+    env_spaces(env_id)
+    return replace(BCConfig(env_id), **overrides)
 
 
 @dataclass
 class BCResult:
     """K cloned generators (one per seed), their loss curves and the cost."""
 
-    config: GANConfig
+    config: BCConfig
     seeds: list[int]
     generators: list[dict[str, torch.Tensor]]
     """Per seed, G's weights as the ``state_dict`` of ``oneshot.nets.mlp``."""
@@ -52,8 +61,7 @@ class BCResult:
     seconds: float = 0.0
 
     def policy(self, k: int = 0) -> GeneratorPolicy:
-        return export_policy(self.generators[k], self.data, env_spaces(self.config.env_id),
-                             self.config.hidden)
+        return export_policy(self.generators[k], self.data, self.config)
 
 
 def supervised_loss(raw: torch.Tensor, expert: torch.Tensor, discrete: bool) -> torch.Tensor:
@@ -68,20 +76,18 @@ def supervised_loss(raw: torch.Tensor, expert: torch.Tensor, discrete: bool) -> 
     return per_sample.mean(-1)
 
 
-def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> BCResult:
-    """Clone ``demos`` with one generator, written plainly; GAN-only settings are unused."""
-    check_demo(config, demos)
+def train_plain(config: BCConfig, demos: Demonstrations, seed: int = 0) -> BCResult:
+    """Clone ``demos`` with one generator, written plainly (chapter 5)."""
+    check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)
     seed_everything(seed)
     data = prepare(demos)
-    G, _ = initial_networks(config, data, seed)  # the GAN's G for this seed; D is not used
+    G = initial_generator(config, seed)  # the GAN's initial G for this seed
     optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate)
-    windows = demo_windows(config, demos)
-    order = window_order(len(windows), config.order, seed)
+    batches = WindowBatches(config, demos, seed)
     curves, samples, start = Curves(config), 0, time.perf_counter()
     while samples < config.samples:
-        t = windows[list(islice(order, config.windows_per_update))].flatten()
-        t = t[: config.samples - samples]
+        t = batches.next(config.samples - samples)
         loss = supervised_loss(G(data.states[t]), data.expert_actions[t], spaces.discrete)
         optimizer.zero_grad()
         loss.backward()
@@ -92,26 +98,24 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> BCRe
                     time.perf_counter() - start)
 
 
-def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
+def train(config: BCConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
           progress: bool = False) -> BCResult:
     """:func:`train_plain` for K seeds at once, batched; seed k as ``train_plain`` would run it."""
-    check_demo(config, demos)
+    check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)
     seeds = list(seeds)
     seed_everything(seeds[0])  # fixes the thread count: results must not depend on it
     data = prepare(demos)
-    G = BatchedMLP([initial_networks(config, data, seed)[0] for seed in seeds])
+    G = BatchedMLP([initial_generator(config, seed) for seed in seeds])
     optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate, fused=True)
-    windows = demo_windows(config, demos)
-    orders = [window_order(len(windows), config.order, seed) for seed in seeds]
+    batches = [WindowBatches(config, demos, seed) for seed in seeds]
     curves, samples = Curves(config), 0
     bar = tqdm(total=config.samples, desc=f"BC {config.env_id}", unit="sample",
                disable=not progress)
     start = time.perf_counter()
     while samples < config.samples:
         size = min(config.batch_size, config.samples - samples)
-        t = torch.stack([windows[list(islice(order, config.windows_per_update))].flatten()[:size]
-                         for order in orders])
+        t = torch.stack([b.next(size) for b in batches])
         loss = supervised_loss(G(data.states[t]), data.expert_actions[t], spaces.discrete)
         optimizer.zero_grad()
         loss.sum().backward()  # each seed's weights get the gradient of its own loss

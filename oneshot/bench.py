@@ -5,17 +5,15 @@ repeats its measurement, reports every run and the median, and compares the
 median with the target it was written for.
 """
 
-import os
-import platform
 import statistics
-import time
 from dataclasses import replace
 
 import torch
 
-from oneshot import gan, shipped
+from oneshot import gan, paper, shipped, trpo
 from oneshot.demos import Demonstration
 from oneshot.evaluate import evaluate
+from oneshot.provenance import machine
 
 TRPO_TARGETS = {
     # environment: (minimum steps per second of the whole loop, minimum mean return)
@@ -24,39 +22,12 @@ TRPO_TARGETS = {
 }
 
 
-def machine() -> dict:
-    """What the numbers were measured on."""
-    return {
-        "cpu": _cpu_model(), "cores": _cores(),
-        "torch_threads": torch.get_num_threads(), "python": platform.python_version(),
-        "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-    }
-
-
-def _cores() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def bench_trpo(repeats: int = 3, progress: bool = False) -> dict:
     """Train the tuned TRPO expert ``repeats`` times per environment (seeds 0, 1, ...).
 
     Steps per second cover the whole training loop, rollouts and updates; the
     return is the deterministic policy's mean over the 100 evaluation episodes.
     """
-    from oneshot import trpo
-
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
     report = {"benchmark": "trpo", "machine": machine(), "environments": {}}
     for env_id, (speed_target, return_target) in TRPO_TARGETS.items():
@@ -86,8 +57,7 @@ GAN_TARGETS = {
     "one_seed_seconds": 60.0,
     "five_seeds_seconds": 120.0,
     # the paper's Table 1: the mean return to reach, per environment
-    "CartPole-v1": 318.0,
-    "Pendulum-v1": -313.0,
+    **{env_id: paper.TABLE1[env_id]["gan"].mean for env_id in paper.ENVIRONMENTS},
 }
 
 

@@ -84,3 +84,19 @@ def load_weights(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
         if found[name] != shape:
             raise OneshotError(f"{path}: weight {name!r} has shape {found[name]}, expected {shape}")
     module.load_state_dict(state)
+
+
+def without_retired(settings: dict[str, Any], retired: dict[str, Any], path: str | Path
+                    ) -> dict[str, Any]:
+    """``settings`` less those the code no longer has, if each is at its only supported value.
+
+    A checkpoint written before a setting was removed still loads when the
+    setting held the value that behaves exactly as the code does now.
+    """
+    for name, value in retired.items():
+        if name in settings:
+            if settings[name] != value:
+                raise OneshotError(f"{path}: setting {name}={settings[name]!r} is no longer "
+                                   f"supported (only {value!r})")
+            del settings[name]
+    return settings

@@ -11,9 +11,13 @@ import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from oneshot.errors import OneshotError
 from oneshot.files import write_json
+
+if TYPE_CHECKING:  # the subcommands import what they need when they run, to start fast
+    from oneshot.demos import Demonstration
 
 
 class _Parser(argparse.ArgumentParser):
@@ -64,7 +68,7 @@ def _add_evaluate(parser: argparse.ArgumentParser) -> None:
 
 def _run_evaluate(args: argparse.Namespace) -> dict:
     from oneshot.evaluate import evaluate
-    from oneshot.policies import load_policy
+    from oneshot.methods import load_policy
 
     policy = load_policy(args.policy, args.env, seed=args.seed)
     result = evaluate(args.env, policy, episodes=args.episodes, seed=args.seed, progress=True)
@@ -147,9 +151,9 @@ def _run_demo(args: argparse.Namespace) -> dict:
 
 
 def _add_imitate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.gan import GANConfig
+    from oneshot.imitation import ImitationConfig
 
-    defaults = GANConfig("CartPole-v1")
+    defaults = ImitationConfig("CartPole-v1")
     parser.add_argument("--env", required=True, help="gymnasium environment id")
     parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
     parser.add_argument("--method", choices=["gan", "bc"], default="gan",
@@ -168,41 +172,35 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace existing policies")
 
 
-def _demonstrations(args: argparse.Namespace) -> tuple[Path, list]:
-    """The --demo file (or the shipped one), with its mirror image if --mirror."""
+def _demonstration(args: argparse.Namespace) -> tuple[Path, "Demonstration"]:
+    """The --demo file, or the shipped one."""
     from oneshot import shipped
     from oneshot.demos import Demonstration
-    from oneshot.symmetry import augment, mirror
 
     demo_path = args.demo or shipped.demo_path(args.env)
-    demos = [Demonstration.load(demo_path, env_id=args.env)]
-    return demo_path, augment(demos, mirror(args.env)) if args.mirror else demos
+    return demo_path, Demonstration.load(demo_path, env_id=args.env)
 
 
 def _run_imitate(args: argparse.Namespace) -> dict:
     from dataclasses import asdict
 
-    from oneshot import bc, gan
+    from oneshot import methods
 
     _check_output_dir(args.out, "summary.json", args.overwrite)
-    demo_path, demo = _demonstrations(args)
+    demo_path, demo = _demonstration(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
-    config = gan.default_config(args.env, **overrides)
     seeds = list(range(args.seed, args.seed + args.seeds))
-    trainer = gan.train if args.method == "gan" else bc.train
-    result = trainer(config, demo, seeds, progress=True)
-    policies = []
-    for k, seed in enumerate(seeds):
-        path = args.out / f"policy_seed{seed}.pt"
-        gan.save_policy(result.policy(k), path, args.method, asdict(config),
-                        {"command": args.command_line, "seed": seed, "demo": str(demo_path)})
-        policies.append(str(path))
+    policies = [args.out / f"policy_seed{seed}.pt" for seed in seeds]
+    method = args.method + ("+mirror" if args.mirror else "")
+    result = methods.imitate(method, args.env, [demo], seeds, overrides, policies,
+                             {"command": args.command_line, "demo": str(demo_path)},
+                             progress=True)
     summary = {
         "env": args.env, "method": args.method, "seeds": seeds, "samples": result.samples,
         "seconds": round(result.seconds, 2),
         "samples_per_second": round(result.samples * len(seeds) / result.seconds),
-        "config": asdict(config), "demo": str(demo_path), "mirror": args.mirror,
-        "policies": policies, "command": args.command_line,
+        "config": asdict(result.config), "demo": str(demo_path), "mirror": args.mirror,
+        "policies": [str(path) for path in policies], "command": args.command_line,
     }
     write_json(args.out / "curves.json", result.curves)
     write_json(args.out / "summary.json", summary)
@@ -230,24 +228,27 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
 def _run_gail(args: argparse.Namespace) -> dict:
     from oneshot import gail
     from oneshot.evaluate import evaluate
+    from oneshot.symmetry import augment, mirror
 
     _check_output_dir(args.out, "policy.pt", args.overwrite)
-    demo_path, demos = _demonstrations(args)
+    demo_path, demo = _demonstration(args)
+    demos = augment([demo], mirror(args.env)) if args.mirror else [demo]
     budget = {"total_steps": args.steps} if args.steps else {}
     config = gail.default_config(args.env, seed=args.seed, **budget)
     result = gail.train(config, demos, progress=True)
     evaluation = evaluate(args.env, result.policy(), progress=True)
+    agent = result.agent
     summary = {
-        "env": args.env, "seed": args.seed, "steps": result.steps,
-        "seconds": round(result.seconds, 2), "demo": str(demo_path), "mirror": args.mirror,
+        "env": args.env, "seed": args.seed, "steps": agent.steps,
+        "seconds": round(agent.seconds, 2), "demo": str(demo_path), "mirror": args.mirror,
         "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
         "eval_std": evaluation.std, "command": args.command_line,
     }
     gail.save_policy(result, args.out / "policy.pt",
                      {"command": args.command_line, "demo": str(demo_path)})
-    write_json(args.out / "curve.json", result.curve)
+    write_json(args.out / "curve.json", agent.curve)
     write_json(args.out / "summary.json", summary)
-    print(f"{args.env} GAIL: {result.steps} steps in {result.seconds:.1f} s; deterministic "
+    print(f"{args.env} GAIL: {agent.steps} steps in {agent.seconds:.1f} s; deterministic "
           f"return {evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} "
           "episodes")
     return summary

@@ -104,24 +104,22 @@ def make_env(env_id: str, seed: int | None = None, render_mode: str | None = Non
     return env
 
 
-def make_vector_env(env_id: str, num_envs: int, seed: int | None = None) -> gym.vector.VectorEnv:
+def make_vector_env(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
     """Make ``num_envs`` copies of ``env_id`` stepped together in this process.
 
     Autoreset is SAME_STEP: the step that ends an episode already returns the
     next episode's first observation, and the last observation of the ended
     episode arrives in ``info["final_obs"]``.  Rollouts need that observation
-    to bootstrap the value of a truncated episode (chapter 2).
+    to bootstrap the value of a truncated episode (chapter 2).  Its episodes
+    are seeded by ``reset(seed=[...])``; no method here samples its action space.
     """
     if num_envs < 1:
         raise OneshotError(f"number of environments must be at least 1, got {num_envs}")
     env_spaces(env_id)
-    envs = gym.vector.SyncVectorEnv(
+    return gym.vector.SyncVectorEnv(
         [lambda: _make(env_id) for _ in range(num_envs)],
         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
     )
-    if seed is not None:
-        envs.action_space.seed(seed)
-    return envs
 
 
 def seed_everything(seed: int, threads: int = 1) -> None:

@@ -87,3 +87,20 @@ def evaluate(
         envs.close()
     bar.close()
     return Evaluation(env_id, seed, returns, lengths)
+
+
+def return_statistics(returns: list[list[float]], resamples: int = 10_000) -> dict:
+    """Means and spreads of per-seed, per-episode returns, with a 95% bootstrap interval.
+
+    The interval resamples seeds, then episodes within each drawn seed, so
+    it reflects both sources of variation.
+    """
+    table = np.asarray(returns, dtype=float)
+    rng = np.random.default_rng(0)
+    seeds = rng.integers(0, table.shape[0], size=(resamples, table.shape[0]))
+    episodes = rng.integers(0, table.shape[1], size=(resamples, table.shape[0], table.shape[1]))
+    draws = table[seeds[..., None], episodes].mean(axis=(1, 2))
+    return {"returns": table.tolist(), "seed_means": table.mean(1).tolist(),
+            "mean": float(table.mean()), "std_episodes": float(table.std()),
+            "std_seeds": float(table.mean(1).std()),
+            "ci95": [float(np.percentile(draws, 2.5)), float(np.percentile(draws, 97.5))]}

@@ -12,10 +12,11 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from oneshot.demos import Demonstration
-from oneshot.gan import DemoTensors, discriminator_output
+from oneshot.evaluate import return_statistics
+from oneshot.gan import discriminator_output
+from oneshot.imitation import DemoTensors
 from oneshot.policies import Policy
 from oneshot.render import figure_png
-from oneshot.reproduce import return_statistics
 from oneshot.study import Ablation
 from oneshot.windows import window_count
 

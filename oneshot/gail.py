@@ -35,41 +35,28 @@ compounds.  GAIL's agent acts, sees the states its own actions lead to, and D
 tells it which of those pairs look like the expert's, at the price of
 environment interaction (the paper's model needs none) and of an RL inner loop.
 
-What was measured (100 evaluation episodes on the fixed seeds, the shipped
-demonstration, seeds 0 to 4):
-
-- CartPole-v1, the defaults (D 16 steps on 512 pairs, the expert's TRPO
-  settings, 200,704 steps): 500.0 on every seed, alone or with the mirror
-  image; this is the reproduction's row (chapter 6).  The 'logit' reward
-  scores 9.1 to 9.3, below a random policy's 22.7: the agent learns to drop
-  the pole at once, eq. 6.3's bias at work, so 'gail' is the default.  With
-  a weaker D (8 steps on 256 pairs) returns reached 500 and then swung: the
-  demonstration's cart drifts left (x from 0 to -1.6 in 500 steps), and an
-  agent drawn towards those positions rushes left and leaves the track after
-  some 130 steps.  A smaller trust region (max_kl 0.01) and a gradient penalty
-  were tried in single sweeps; neither is needed at the default budget.
-- Pendulum-v1, 2,002,944 steps: -240.4 over the five seeds (-211.7 to
-  -289.4), -219.3 (-187.3 to -246.7) with the mirror image; the expert scores
-  -155.3, the paper's GAN -313.35.  Without early termination the two rewards
-  do alike (seed 0: -209.4 'logit', -211.7 'gail'); a gradient penalty of 0.1
-  did worse on seed 0 (-258.3).
+Chapter 6 reports what these settings score, from the committed reproduction
+(``book/results/reproduction``); this module holds no measured numbers.
 """
 
-import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
 
-from oneshot import trpo
-from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
-from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
+from oneshot import paper, trpo
+from oneshot.checkpoints import read_checkpoint, save_checkpoint, without_retired
+from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.errors import OneshotError
-from oneshot.gan import Demonstrations, as_list, discriminator_loss, prepare, to_unit
+from oneshot.imitation import (
+    Demonstrations,
+    check_demonstrations,
+    discriminator_loss,
+    encode_actions,
+    prepare,
+)
 from oneshot.nets import mlp
 from oneshot.trpo import TRPOConfig
 
@@ -85,17 +72,14 @@ class GAILConfig:
     """Environment steps to train for, summed over the parallel environments."""
     reward: str = "gail"
     """The reward read off D: 'gail' (eq. 6.2) or 'logit' (eq. 6.3)."""
-    discriminator_hidden: tuple[int, ...] = (32, 32)
+    discriminator_hidden: tuple[int, ...] = paper.NETWORK["hidden"]
     """Hidden layers of D (the paper's 2 x 32)."""
-    discriminator_lr: float = 3e-4
+    discriminator_lr: float = paper.NETWORK["learning_rate"]
     """Adam's learning rate for D (the paper's 0.0003)."""
     discriminator_steps: int = 16
     """Adam steps on D per TRPO iteration, each on fresh minibatches."""
     discriminator_minibatch: int = 512
     """Agent pairs, and as many expert pairs, in one of D's minibatches."""
-    gradient_penalty: float = 0.0
-    """Weight of E||grad D's logit||^2 at points between expert and agent pairs (0: none);
-    it keeps D smooth, so the reward it pays does not jump from one iteration to the next."""
     seed: int = 0
     policy: TRPOConfig | None = None
     """The policy's TRPO settings; None means ``trpo.default_config(env_id)``.  Its
@@ -108,7 +92,6 @@ class GAILConfig:
             "total_steps": self.total_steps >= 1, "discriminator_lr": self.discriminator_lr > 0,
             "discriminator_steps": self.discriminator_steps >= 0,
             "discriminator_minibatch": self.discriminator_minibatch >= 1,
-            "gradient_penalty": self.gradient_penalty >= 0,
             "discriminator_hidden": len(self.discriminator_hidden) >= 1
             and min(self.discriminator_hidden) >= 1,
         }
@@ -148,10 +131,10 @@ def default_config(env_id: str, **overrides) -> GAILConfig:
 class Discriminator(nn.Module):
     """D(s, a) = sigmoid(logit), on raw states standardised by the demonstrations' statistics.
 
-    Actions are encoded as in ``oneshot.gan``: one-hot for ``Discrete``, the
-    bounds mapped to [-1, 1] for ``Box``.  The agent's Gaussian sample is
-    clipped first, so D judges the torque the environment applied, the same
-    kind of action the demonstration holds.
+    Actions are encoded as the GAN's D sees them (``oneshot.imitation.encode_actions``):
+    one-hot for ``Discrete``, the bounds mapped to [-1, 1] for ``Box``.  The
+    agent's Gaussian sample is clipped first, so D judges the torque the
+    environment applied, the same kind of action the demonstration holds.
     """
 
     def __init__(self, spaces: EnvSpaces, hidden: tuple[int, ...]):
@@ -164,13 +147,10 @@ class Discriminator(nn.Module):
     def encode(self, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """D's input for raw states (N, obs_dim) and the agent's actions (N,) or (N, act_dim)."""
         states = (observations - self.state_mean) / self.state_std
-        if self.spaces.discrete:
-            encoded = F.one_hot(actions.long(), self.spaces.act_dim).float()
-        else:
-            low = torch.as_tensor(self.spaces.action_low)
-            high = torch.as_tensor(self.spaces.action_high)
-            encoded = to_unit(torch.clamp(actions, low, high), self.spaces)
-        return torch.cat([states, encoded], -1)
+        if not self.spaces.discrete:
+            actions = torch.clamp(actions, torch.as_tensor(self.spaces.action_low),
+                                  torch.as_tensor(self.spaces.action_high))
+        return torch.cat([states, encode_actions(actions, self.spaces)], -1)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """The logit log D - log(1 - D) of encoded pairs, shape (N,)."""
@@ -189,32 +169,58 @@ def reward(logits: torch.Tensor, form: str) -> torch.Tensor:
     raise OneshotError(f"GAIL reward {form!r} is not one of {REWARDS}")
 
 
-def update_discriminator(discriminator: Discriminator, optimizer, agent: torch.Tensor,
-                         expert: torch.Tensor, config: GAILConfig,
-                         generator: torch.Generator) -> float:
+def update_discriminator(discriminator: Discriminator, optimizer: torch.optim.Optimizer,
+                         agent: torch.Tensor, expert: torch.Tensor, config: GAILConfig,
+                         rng: torch.Generator) -> float:
     """A few Adam steps of eq. 6.1's inner max: expert pairs to 1, the agent's to 0.
 
     Each step draws a minibatch of the rollout's pairs and as many demonstration
-    pairs (with replacement: one demonstration holds at most T of them), plus,
-    if asked, a zero-centred penalty on the squared norm of D's input gradient
-    at random points on the segments between the two.
+    pairs (with replacement: one demonstration holds at most T of them).
     """
     loss = torch.tensor(0.0)
     for _ in range(config.discriminator_steps):
         size = config.discriminator_minibatch
-        fake = agent[torch.randint(len(agent), (size,), generator=generator)]
-        real = expert[torch.randint(len(expert), (size,), generator=generator)]
+        fake = agent[torch.randint(len(agent), (size,), generator=rng)]
+        real = expert[torch.randint(len(expert), (size,), generator=rng)]
         logits = discriminator(torch.cat([real, fake]))
         loss = discriminator_loss(logits[:size, None], logits[size:, None])  # eq. 6.1, as eq. 4.1
-        if config.gradient_penalty:
-            mix = torch.rand(size, 1, generator=generator)
-            between = (mix * real + (1 - mix) * fake).requires_grad_(True)
-            grad, = torch.autograd.grad(discriminator(between).sum(), between, create_graph=True)
-            loss = loss + config.gradient_penalty * (grad.norm(dim=-1) ** 2).mean()
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
     return loss.item()
+
+
+class AdversarialReward:
+    """TRPO's reward in GAIL: after each rollout, D's update, then eq. 6.2 (or 6.3) read off D.
+
+    It is the ``reward`` of ``trpo.train``, which is all GAIL adds to TRPO.
+    """
+
+    def __init__(self, config: GAILConfig, demos: Demonstrations):
+        spaces = env_spaces(config.env_id)
+        self.config = config
+        self.discriminator = Discriminator(spaces, config.discriminator_hidden)
+        self.optimizer = torch.optim.Adam(self.discriminator.parameters(),
+                                          lr=config.discriminator_lr)
+        data = prepare(demos)
+        self.discriminator.state_mean.copy_(data.state_mean)
+        self.discriminator.state_std.copy_(data.state_std)
+        self.expert = torch.cat([data.states, data.expert_actions], -1)
+        self.rng = torch.Generator().manual_seed(config.seed)
+
+    def __call__(self, rollout: trpo.Rollout) -> tuple[torch.Tensor, dict]:
+        pairs = rollout.rewards.numel()
+        agent = self.discriminator.encode(
+            torch.as_tensor(rollout.raw_observations).reshape(pairs, -1),
+            rollout.actions.reshape(pairs, *rollout.actions.shape[2:]))
+        d_loss = update_discriminator(self.discriminator, self.optimizer, agent, self.expert,
+                                      self.config, self.rng)
+        with torch.no_grad():
+            agent_logits, expert_logits = self.discriminator(agent), self.discriminator(self.expert)
+        rewards = reward(agent_logits, self.config.reward).reshape(rollout.rewards.shape)
+        return rewards, {"d_agent": torch.sigmoid(agent_logits).mean().item(),
+                         "d_expert": torch.sigmoid(expert_logits).mean().item(),
+                         "d_loss": d_loss}
 
 
 # --- training --------------------------------------------------------------------
@@ -222,118 +228,65 @@ def update_discriminator(discriminator: Discriminator, optimizer, agent: torch.T
 
 @dataclass
 class GAILResult:
-    """A policy imitated by GAIL: its networks, D, the learning curve and the cost."""
+    """A policy imitated by GAIL: TRPO's run on D's reward, and D."""
 
     config: GAILConfig
-    actor: trpo.Actor
-    normalizer: trpo.ObservationNormalizer
+    agent: trpo.TRPOResult
+    """The policy's networks, the learning curve and the cost.  Per iteration the curve
+    holds the mean TRUE return of the episodes finished (reported, never learned from),
+    D's mean output (after its update) on the rollout's pairs and on the demonstrations',
+    D's loss, and TRPO's record."""
     discriminator: Discriminator
-    curve: list[dict] = field(default_factory=list)
-    """Per iteration: env steps, wall seconds, the mean TRUE return of the episodes
-    finished (reported, never learned from), the mean D (after its update) on the
-    rollout's pairs and on the demonstrations', D's loss, TRPO's KL and acceptance."""
-    steps: int = 0
-    seconds: float = 0.0
 
-    def policy(self) -> trpo.ExpertPolicy:
+    def policy(self) -> trpo.ActorPolicy:
         """The deterministic policy (argmax, or the clipped mean) for ``evaluate``."""
-        return trpo.ExpertPolicy(env_spaces(self.config.env_id), self.actor, self.normalizer)
+        return self.agent.policy()
 
 
 def train(config: GAILConfig, demos: Demonstrations, progress: bool = False) -> GAILResult:
-    """Imitate ``demos`` (one demonstration, or several) by GAIL; deterministic per seed."""
-    demos = as_list(demos)
-    if not demos:
-        raise OneshotError("no demonstration to learn from")
-    if wrong := [d.env_id for d in demos if d.env_id != config.env_id]:
-        raise OneshotError(f"the demonstration is for {wrong[0]}, not {config.env_id}")
-    policy_config = config.policy
-    spaces = env_spaces(config.env_id)
-    seed_everything(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
-    actor = trpo.Actor(spaces, policy_config.hidden, policy_config.init_log_std)
-    critic = mlp([spaces.obs_dim, *policy_config.hidden, 1])
-    optimizer = torch.optim.Adam(critic.parameters(), lr=policy_config.value_lr)
-    normalizer = trpo.ObservationNormalizer(spaces.obs_dim, policy_config.normalize_observations)
-    discriminator = Discriminator(spaces, config.discriminator_hidden)
-    d_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.discriminator_lr)
-    data = prepare(demos)
-    discriminator.state_mean.copy_(data.state_mean)
-    discriminator.state_std.copy_(data.state_std)
-    expert = torch.cat([data.states, data.expert_actions], -1)
+    """Imitate ``demos`` (one demonstration, or several) by GAIL; deterministic per seed.
 
-    num_envs = policy_config.num_envs
-    envs = make_vector_env(config.env_id, num_envs)
-    obs, _ = envs.reset(seed=[config.seed * 1000 + i for i in range(num_envs)])
-    normalizer.update(obs)
-    running_returns = np.zeros(num_envs)
-    batch_size = num_envs * policy_config.rollout_steps
-    updates = -(-config.total_steps // batch_size)
-    result = GAILResult(config, actor, normalizer, discriminator)
-    bar = tqdm(total=updates * batch_size, desc=f"GAIL {config.env_id}", unit="step",
-               disable=not progress)
-    start = time.perf_counter()
-    for _ in range(updates):
-        rollout, obs = trpo.collect_rollout(envs, obs, actor, normalizer,
-                                            policy_config.rollout_steps, spaces, running_returns)
-        result.steps += batch_size
-        normalizer.update(rollout.raw_observations)
-        agent = discriminator.encode(
-            torch.as_tensor(rollout.raw_observations).reshape(batch_size, -1),
-            rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]))
-        d_loss = update_discriminator(discriminator, d_optimizer, agent, expert, config,
-                                      generator)
-        with torch.no_grad():
-            agent_logits, expert_logits = discriminator(agent), discriminator(expert)
-        # the only rewards TRPO sees: the environment's are overwritten here
-        learned = reward(agent_logits, config.reward).reshape(rollout.rewards.shape)
-        stats = trpo.improve(actor, critic, optimizer, replace(rollout, rewards=learned),
-                             policy_config, generator)
-        episodes = rollout.episode_returns
-        result.curve.append({
-            "steps": result.steps, "seconds": time.perf_counter() - start,
-            "episodes": len(episodes),
-            "mean_return": float(np.mean(episodes)) if episodes else None,
-            "d_agent": torch.sigmoid(agent_logits).mean().item(),
-            "d_expert": torch.sigmoid(expert_logits).mean().item(),
-            "d_loss": d_loss, "kl": stats["kl"], "accepted": stats["accepted"],
-        })
-        bar.update(batch_size)
-        if episodes:
-            bar.set_postfix(mean_return=f"{np.mean(episodes):.1f}", refresh=False)
-    bar.close()
-    envs.close()
-    result.seconds = time.perf_counter() - start
-    return result
+    D is drawn from the seed first; then ``trpo.train`` draws the policy as
+    it draws an expert's, and learns from :class:`AdversarialReward`.
+    """
+    check_demonstrations(demos, config.env_id)
+    seed_everything(config.seed)
+    learned = AdversarialReward(config, demos)
+    agent = trpo.train(config.policy, progress=progress, reward=learned)
+    return GAILResult(config, agent, learned.discriminator)
 
 
 # --- saving the policy -------------------------------------------------------------
 
 
+RETIRED_SETTINGS = {"gradient_penalty": 0.0}
+"""GAIL settings older checkpoints record, each at the one value that behaves as today's code."""
+
+
 def save_policy(result: GAILResult, path: str | Path, provenance: dict) -> None:
     """Write the imitating policy as a checkpoint of kind 'gail' (D is not kept)."""
-    record = {"steps": result.steps, "seconds": result.seconds, **provenance}
-    modules = trpo.policy_modules(result.actor, result.normalizer)
+    record = {"steps": result.agent.steps, "seconds": result.agent.seconds, **provenance}
+    modules = trpo.policy_modules(result.agent.actor, result.agent.normalizer)
     save_checkpoint(path, "gail", result.config.env_id, asdict(result.config),
                     modules.state_dict(), record)
 
 
-def load_policy(path: str | Path, env_id: str | None = None) -> trpo.ExpertPolicy:
-    """Rebuild a saved GAIL policy, checking the file first (``weights_only=True``)."""
+def load_policy(path: str | Path, env_id: str | None = None) -> trpo.ActorPolicy:
+    """Rebuild a saved GAIL policy, checking the file first (``weights_only=True``).
+
+    GAIL's settings are checked, and the policy is built by TRPO's own
+    loader from the settings of the TRPO run inside.
+    """
     record = read_checkpoint(path, "gail", env_id)
+    settings = without_retired(dict(record["config"]), RETIRED_SETTINGS, path)
+    policy = settings.pop("policy", None)
     try:
-        settings = dict(record["config"])
-        policy = dict(settings.pop("policy"))
-        policy["hidden"] = tuple(policy["hidden"])
+        if not isinstance(policy, dict):
+            raise KeyError("policy")
         settings["discriminator_hidden"] = tuple(settings["discriminator_hidden"])
-        config = GAILConfig(**settings, policy=TRPOConfig(**policy))
-    except (TypeError, KeyError, ValueError) as error:
+        config = GAILConfig(**settings)
+    except (TypeError, KeyError) as error:
         raise OneshotError(f"{path}: GAIL settings are not valid ({error})") from None
     if config.env_id != record["env_id"]:
         raise OneshotError(f"{path}: settings are for {config.env_id}, not {record['env_id']}")
-    spaces = env_spaces(config.env_id)
-    policy_config = config.policy
-    actor = trpo.Actor(spaces, policy_config.hidden, policy_config.init_log_std)
-    normalizer = trpo.ObservationNormalizer(spaces.obs_dim, policy_config.normalize_observations)
-    load_weights(trpo.policy_modules(actor, normalizer), record["state_dict"], path)
-    return trpo.ExpertPolicy(spaces, actor, normalizer, record["provenance"])
+    return trpo.policy_from_checkpoint(record, policy, path)

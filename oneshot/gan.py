@@ -36,14 +36,14 @@ Two trainers run this one algorithm.  :func:`train_plain` is one seed written
 the plain way, two ``nn.Sequential`` networks, ``torch.optim.Adam`` and
 autograd: chapter 4's listing.  :func:`train` is K seeds at once, batched
 (``oneshot.batched``), for the studies; the tests hold it to the plain one
-within tolerances.
+within tolerances.  What the GAN shares with BC and GAIL (the demonstration
+as tensors, the windows, the trained G as a policy and its checkpoint) is
+in ``oneshot.imitation``; this module holds the GAN's own parts.
 """
 
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from itertools import islice
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -52,106 +52,52 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from oneshot.batched import BatchedMLP
-from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
-from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.errors import OneshotError
+from oneshot.imitation import (
+    Curves,
+    Demonstrations,
+    DemoTensors,
+    GeneratorPolicy,
+    ImitationConfig,
+    WindowBatches,
+    check_demonstrations,
+    discriminator_loss,
+    encode_actions,
+    export_policy,
+    initial_generator,
+    prepare,
+)
 from oneshot.nets import mlp
-from oneshot.windows import ORDERS, demonstration_windows, window_order
 
 GENERATOR_LOSSES = ("non-saturating", "saturating")
 DISCRETE_INPUTS = ("straight-through", "gumbel", "softmax")
 
 
 @dataclass(frozen=True)
-class GANConfig:
-    """Every setting of one imitation run; the defaults are chapter 4's study."""
+class GANConfig(ImitationConfig):
+    """Every setting of one GAN run: the shared ones, and the two only a GAN has.
 
-    env_id: str
-    samples: int = 10_000_000
-    """Iterations: state-action samples processed by updates, per seed."""
-    window: int = 50
-    """m, the length of a sub-demonstration tau_k."""
-    windows_per_update: int = 8
-    """Sub-demonstrations in one update's batch (batch = window * windows_per_update)."""
-    learning_rate: float = 3e-4
-    """Adam's learning rate, for G and D (the paper's 0.0003)."""
-    hidden: tuple[int, ...] = (32, 32)
-    """Hidden layers of G and D (the paper's 2 x 32)."""
+    The defaults are chapter 4's study's.
+    """
+
     generator_loss: str = "non-saturating"
     """'non-saturating' (eq. 4.3) or 'saturating' (eq. 4.2)."""
     discrete_input: str = "gumbel"
     """How G's discrete action enters D: 'straight-through', 'gumbel' or 'softmax'."""
-    order: str = "random"
-    """Window order: 'random' (a fresh permutation every pass, the paper's) or
-    'sequential' (k = 0, 1, 2, ... over and over, chapter 3's counter-example)."""
-    records: int = 100
-    """Points of the loss curves over the run."""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.generator_loss not in GENERATOR_LOSSES:
             raise OneshotError(f"generator_loss must be one of {GENERATOR_LOSSES}")
         if self.discrete_input not in DISCRETE_INPUTS:
             raise OneshotError(f"discrete_input must be one of {DISCRETE_INPUTS}")
-        if self.order not in ORDERS:
-            raise OneshotError(f"order must be one of {ORDERS}")
-        for name in ("samples", "window", "windows_per_update", "records"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise OneshotError(f"{name} must be a positive integer, got {value!r}")
-        if not self.learning_rate > 0:
-            raise OneshotError(f"learning_rate must be positive, got {self.learning_rate}")
-
-    @property
-    def batch_size(self) -> int:
-        return self.window * self.windows_per_update
 
 
-# --- what the networks see -------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class DemoTensors:
-    """A demonstration prepared for training: standardised states, D's expert actions."""
-
-    states: torch.Tensor
-    """(T, obs_dim), standardised by the demonstration's own mean and std."""
-    expert_actions: torch.Tensor
-    """(T, action features): one-hot for Discrete, scaled to [-1, 1] for Box."""
-    state_mean: torch.Tensor
-    state_std: torch.Tensor
-
-
-Demonstrations = Demonstration | Sequence[Demonstration]
-"""One demonstration, the paper's setting, or several (a demonstration and its mirror image)."""
-
-
-def as_list(demos: Demonstrations) -> list[Demonstration]:
-    return [demos] if isinstance(demos, Demonstration) else list(demos)
-
-
-def prepare(demos: Demonstrations) -> DemoTensors:
-    """Standardise the states (the networks' inputs) and encode the expert's actions.
-
-    Several demonstrations are laid end to end, in order; windows never
-    cross from one to the next (``oneshot.windows.demonstration_windows``).
-    """
-    demos = as_list(demos)
-    spaces = env_spaces(demos[0].env_id)
-    states = torch.as_tensor(np.concatenate([demo.observations for demo in demos]))
-    raw_actions = torch.as_tensor(np.concatenate([demo.actions for demo in demos]))
-    mean, std = states.mean(0), states.std(0, unbiased=False) + 1e-6
-    if spaces.discrete:
-        actions = F.one_hot(raw_actions, spaces.act_dim).float()
-    else:
-        actions = to_unit(raw_actions, spaces)
-    return DemoTensors((states - mean) / std, actions, mean, std)
-
-
-def to_unit(actions: torch.Tensor, spaces: EnvSpaces) -> torch.Tensor:
-    """Box actions mapped from [low, high] to [-1, 1], the scale D sees."""
-    low, high = torch.as_tensor(spaces.action_low), torch.as_tensor(spaces.action_high)
-    return 2 * (actions - low) / (high - low) - 1
+def default_config(env_id: str, **overrides) -> GANConfig:
+    """The study's defaults for ``env_id``, with ``overrides`` applied."""
+    env_spaces(env_id)
+    return replace(GANConfig(env_id), **overrides)
 
 
 def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
@@ -182,16 +128,6 @@ def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
 # --- the objective ---------------------------------------------------------------
 
 
-def discriminator_loss(expert_logits: torch.Tensor, generated_logits: torch.Tensor
-                       ) -> torch.Tensor:
-    """-L(G, D) of eq. 4.1: D maximises log D(expert) + log(1 - D(generated)).
-
-    With D = sigmoid(logit): -log D = softplus(-logit), -log(1 - D) = softplus(logit).
-    Logits of shape (B, 1) give a number; (K, B, 1), each seed's own mean loss, (K,).
-    """
-    return (F.softplus(-expert_logits) + F.softplus(generated_logits)).mean(dim=(-2, -1))
-
-
 def generator_loss(generated_logits: torch.Tensor, kind: str) -> torch.Tensor:
     """G's loss, eq. 4.3 (non-saturating) or eq. 4.2 (saturating); shapes as for D's."""
     if kind == "saturating":
@@ -218,25 +154,11 @@ class GANResult:
     samples: int = 0
     seconds: float = 0.0
 
-    def policy(self, k: int = 0, snapshot: int | None = None) -> "GeneratorPolicy":
+    def policy(self, k: int = 0, snapshot: int | None = None) -> GeneratorPolicy:
         """The deterministic policy of the k-th seed, at the end or at a snapshot."""
         weights = (self.generators[k] if snapshot is None
                    else self.snapshots[snapshot]["generator"][k])
-        return export_policy(weights, self.data, env_spaces(self.config.env_id),
-                             self.config.hidden)
-
-
-def check_demo(config: GANConfig, demos: Demonstrations) -> None:
-    """A clear error unless every demonstration is of the config's env and holds a window."""
-    demos = as_list(demos)
-    if not demos:
-        raise OneshotError("no demonstration to learn from")
-    for demo in demos:
-        if demo.env_id != config.env_id:
-            raise OneshotError(f"the demonstration is for {demo.env_id}, not {config.env_id}")
-        if config.window > len(demo):
-            raise OneshotError(
-                f"window m={config.window} is longer than the demonstration (T={len(demo)})")
+        return export_policy(weights, self.data, self.config)
 
 
 def initial_networks(config: GANConfig, data: DemoTensors, seed: int
@@ -244,40 +166,12 @@ def initial_networks(config: GANConfig, data: DemoTensors, seed: int
     """G and D as their seed makes them: ``torch.manual_seed(seed)``, then G, then D.
 
     Both trainers start from here, so seed k of :func:`train` starts from the
-    weights :func:`train_plain` starts from; BC's generator (``oneshot.bc``) too.
+    weights :func:`train_plain` starts from; BC's G (``oneshot.bc``) too.
     """
     spaces = env_spaces(config.env_id)
-    torch.manual_seed(seed)
-    generator = mlp([spaces.obs_dim, *config.hidden, spaces.act_dim])
+    generator = initial_generator(config, seed)
     discriminator = mlp([spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1])
     return generator, discriminator
-
-
-def demo_windows(config: GANConfig, demos: Demonstrations) -> torch.Tensor:
-    """The timesteps of every sub-demonstration tau_k, one row each (chapter 3)."""
-    return torch.as_tensor(demonstration_windows([len(d) for d in as_list(demos)],
-                                                 config.window))
-
-
-class Curves:
-    """Loss curves: means of per-update values over each stretch of ``samples / records``."""
-
-    def __init__(self, config: GANConfig):
-        self.every = max(1, config.samples // config.records)
-        self.last, self.next = config.samples, self.every
-        self.records: list[dict] = []
-        self.totals: dict[str, torch.Tensor] = {}
-        self.updates = 0
-
-    def add(self, samples: int, **values: torch.Tensor) -> None:
-        """One update's values, each a number or one per seed; a record when one is due."""
-        for name, value in values.items():
-            self.totals[name] = self.totals.get(name, 0) + value.detach().reshape(-1)
-        self.updates += 1
-        if samples >= self.next or samples == self.last:
-            self.records.append({"samples": samples, **{
-                name: (total / self.updates).tolist() for name, total in self.totals.items()}})
-            self.totals, self.updates, self.next = {}, 0, self.next + self.every
 
 
 def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANResult:
@@ -285,20 +179,18 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANR
 
     :func:`train` is the same algorithm for several seeds at once.
     """
-    check_demo(config, demos)
+    check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)
     seed_everything(seed)
     data = prepare(demos)  # standardised states, and the expert's actions as D sees them
     G, D = initial_networks(config, data, seed)
     g_optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate)
     d_optimizer = torch.optim.Adam(D.parameters(), lr=config.learning_rate)
-    windows = demo_windows(config, demos)  # row k: the timesteps of tau_k
-    order = window_order(len(windows), config.order, seed)  # a fresh random order each pass
+    batches = WindowBatches(config, demos, seed)  # windows tau_k, a fresh random order each pass
     noise = torch.Generator().manual_seed(seed)  # Gumbel noise, for a discrete action
     curves, samples, start = Curves(config), 0, time.perf_counter()
     while samples < config.samples:
-        t = windows[list(islice(order, config.windows_per_update))].flatten()
-        t = t[: config.samples - samples]  # the last batch may be cut short
+        t = batches.next(config.samples - samples)  # timesteps of this update's windows
         s, a_expert = data.states[t], data.expert_actions[t]
         a_generated = generated_actions(G(s), spaces, config.discrete_input, noise)
 
@@ -333,7 +225,7 @@ def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
     that many copies of the networks along training (chapter 4's animation
     of D).  Deterministic per seed on one machine.
     """
-    check_demo(config, demos)
+    check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)
     seeds = list(seeds)
     seed_everything(seeds[0])  # fixes the thread count: results must not depend on it
@@ -344,8 +236,7 @@ def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
     # fused: Adam's arithmetic in one kernel per tensor, not a dozen; a fifth of an update
     g_optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate, fused=True)
     d_optimizer = torch.optim.Adam(D.parameters(), lr=config.learning_rate, fused=True)
-    windows = demo_windows(config, demos)
-    orders = [window_order(len(windows), config.order, seed) for seed in seeds]
+    batches = [WindowBatches(config, demos, seed) for seed in seeds]
     noise = [torch.Generator().manual_seed(seed) for seed in seeds]
     result = GANResult(config, seeds, [], [], data)
     curves = Curves(config)
@@ -359,8 +250,7 @@ def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
             result.snapshots.append(_snapshot(result.samples, G, D))
             next_snapshot += snapshot_every
         size = min(config.batch_size, config.samples - result.samples)
-        t = torch.stack([windows[list(islice(order, config.windows_per_update))].flatten()[:size]
-                         for order in orders])  # (K, B): each seed's own windows
+        t = torch.stack([b.next(size) for b in batches])  # (K, B): each seed's own windows
         s, a_expert = data.states[t], data.expert_actions[t]
         a_generated = generated_actions(G(s), spaces, config.discrete_input, noise)
 
@@ -399,12 +289,6 @@ def _snapshot(samples: int, G: BatchedMLP, D: BatchedMLP) -> dict:
     return {"samples": samples, "generator": G.state_dicts(), "discriminator": D.state_dicts()}
 
 
-def default_config(env_id: str, **overrides) -> GANConfig:
-    """The study's defaults for ``env_id``, with ``overrides`` applied."""
-    env_spaces(env_id)
-    return replace(GANConfig(env_id), **overrides)
-
-
 def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, env_id: str,
                          observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """D(s, a), the probability that (s, a) is the expert's, for raw states and actions.
@@ -415,10 +299,7 @@ def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, en
     """
     spaces = env_spaces(env_id)
     states = (torch.as_tensor(observations, dtype=torch.float32) - data.state_mean) / data.state_std
-    if spaces.discrete:
-        encoded = F.one_hot(torch.as_tensor(actions, dtype=torch.long), spaces.act_dim).float()
-    else:
-        encoded = to_unit(torch.as_tensor(actions, dtype=torch.float32), spaces)
+    encoded = encode_actions(torch.as_tensor(actions), spaces)
     network = mlp([spaces.obs_dim + encoded.shape[-1], *_hidden_sizes(weights), 1])
     network.load_state_dict(weights)
     with torch.inference_mode():
@@ -427,67 +308,3 @@ def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, en
 
 def _hidden_sizes(weights: dict[str, torch.Tensor]) -> list[int]:
     return [weights[f"{2 * i}.weight"].shape[0] for i in range(len(weights) // 2 - 1)]
-
-
-# --- the learned policy ----------------------------------------------------------
-
-
-class Generator(torch.nn.Module):
-    """One trained G with its input standardisation: raw outputs from raw states."""
-
-    def __init__(self, spaces: EnvSpaces, hidden: tuple[int, ...]):
-        super().__init__()
-        self.hidden = tuple(hidden)
-        self.net = mlp([spaces.obs_dim, *hidden, spaces.act_dim])
-        self.register_buffer("state_mean", torch.zeros(spaces.obs_dim))
-        self.register_buffer("state_std", torch.ones(spaces.obs_dim))
-
-    def forward(self, states: torch.Tensor) -> torch.Tensor:
-        return self.net((states - self.state_mean) / self.state_std)
-
-
-class GeneratorPolicy:
-    """G as a deterministic batched numpy policy: the argmax, or the squashed output."""
-
-    def __init__(self, spaces: EnvSpaces, generator: Generator, provenance: dict | None = None):
-        self.spaces, self.generator = spaces, generator.eval()
-        self.provenance = provenance or {}
-
-    def __call__(self, observations: np.ndarray) -> np.ndarray:
-        with torch.inference_mode():
-            raw = self.generator(torch.as_tensor(observations))
-        if self.spaces.discrete:
-            return raw.argmax(-1).numpy()
-        low, high = self.spaces.action_low, self.spaces.action_high
-        return (low + (np.tanh(raw.numpy()) + 1) / 2 * (high - low)).astype(np.float32)
-
-
-def export_policy(weights: dict[str, torch.Tensor], data: DemoTensors, spaces: EnvSpaces,
-                  hidden: tuple[int, ...]) -> GeneratorPolicy:
-    """One generator's weights (``GANResult.generators[k]`` or a snapshot's) as a policy."""
-    generator = Generator(spaces, hidden)
-    generator.net.load_state_dict(weights)
-    generator.state_mean.copy_(data.state_mean)
-    generator.state_std.copy_(data.state_std)
-    return GeneratorPolicy(spaces, generator)
-
-
-def save_policy(policy: GeneratorPolicy, path: str | Path, method: str, config: dict,
-                provenance: dict) -> None:
-    """Write one generator as a checkpoint of kind 'generator' (method 'gan' or 'bc')."""
-    record = {**config, "method": method, "hidden": list(policy.generator.hidden)}
-    save_checkpoint(path, "generator", policy.spaces.env_id, record,
-                    policy.generator.state_dict(), provenance)
-
-
-def load_policy(path: str | Path, env_id: str | None = None) -> GeneratorPolicy:
-    """Rebuild a saved generator policy (GAN or BC), checking the file first."""
-    record = read_checkpoint(path, "generator", env_id)
-    try:
-        hidden = tuple(int(h) for h in record["config"]["hidden"])
-    except (KeyError, TypeError, ValueError):
-        raise OneshotError(f"{path}: generator settings lack valid hidden sizes") from None
-    spaces = env_spaces(record["env_id"])
-    generator = Generator(spaces, hidden)
-    load_weights(generator, record["state_dict"], path)
-    return GeneratorPolicy(spaces, generator, record["provenance"])

@@ -18,28 +18,23 @@ run skips what is done; with other arguments, it refuses to mix them in.
 
 import csv
 import json
-import platform
-import subprocess
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from oneshot import bc, gail, gan, policies, shipped, trpo
-from oneshot.bench import machine
+from oneshot import gail, gan, methods, paper, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import evaluate
+from oneshot.evaluate import evaluate, return_statistics
 from oneshot.files import atomic_path, write_json
 from oneshot.policies import Policy
-from oneshot.symmetry import augment, mirror
+from oneshot.provenance import run_record
 
-ENVIRONMENTS = ("Pendulum-v1", "CartPole-v1")
+ENVIRONMENTS = paper.ENVIRONMENTS
 PAPER_METHODS = ("trpo", "gan", "bc")
 """Chapter 5's Table 1: the expert, the paper's model, and behavioural cloning."""
 BEYOND_METHODS = ("gan+mirror", "bc+mirror", "gail")
@@ -73,7 +68,6 @@ FULL = Budget(samples=10_000_000, seeds=5, episodes=100, timing_runs=3,
 QUICK = Budget(samples=200_000, seeds=2, episodes=20, timing_runs=2,
                gan_timing_samples=200_000, trpo_timing_steps=4_096, gail_steps=8_192,
                quick=True)
-TABLE2_ITERATIONS = 10_000_000
 
 
 def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
@@ -160,7 +154,7 @@ def _policy_file(out: Path, env_id: str, method: str, seed: int) -> Path:
 
 def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
     """One trained policy of a reproduction in ``out`` (any method but the expert)."""
-    return policies.load_policy(str(_policy_file(out, env_id, method, seed)), env_id)
+    return methods.load_policy(str(_policy_file(out, env_id, method, seed)), env_id)
 
 
 def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
@@ -176,21 +170,13 @@ def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
 
 def _train(env_id: str, method: str, demo: Demonstration, out: Path, budget: Budget,
            progress: bool) -> dict:
-    """All seeds of one method, trained together; each policy is saved atomically.
-
-    ``method`` is a trainer ('gan' or 'bc'), optionally with '+mirror': the
-    demonstration then comes with its mirror image (``oneshot.symmetry``).
-    """
-    trainer_name, _, ingredient = method.partition("+")
-    demos = augment([demo], mirror(env_id)) if ingredient == "mirror" else [demo]
-    config = gan.default_config(env_id, samples=budget.samples)
-    trainer = gan.train if trainer_name == "gan" else bc.train
-    result = trainer(config, demos, list(range(budget.seeds)), progress=progress)
-    for seed in range(budget.seeds):
-        gan.save_policy(result.policy(seed), _policy_file(out, env_id, method, seed), method,
-                        asdict(config), {"seed": seed, "demo_seed": demo.seed})
+    """All seeds of one method ('gan' or 'bc', maybe '+mirror'), trained together and saved."""
+    seeds = list(range(budget.seeds))
+    result = methods.imitate(method, env_id, [demo], seeds, {"samples": budget.samples},
+                             [_policy_file(out, env_id, method, seed) for seed in seeds],
+                             {"demo_seed": demo.seed}, progress=progress)
     return {"method": method, "seeds": budget.seeds, "samples": result.samples,
-            "seconds": result.seconds, "config": asdict(config), "demo_seed": demo.seed,
+            "seconds": result.seconds, "config": asdict(result.config), "demo_seed": demo.seed,
             "demo_return": demo.total_return}
 
 
@@ -202,8 +188,9 @@ def _train_gail(env_id: str, seed: int, demo: Demonstration, out: Path, budget: 
     result = gail.train(config, [demo], progress=progress)
     gail.save_policy(result, _policy_file(out, env_id, "gail", seed),
                      {"seed": seed, "demo_seed": demo.seed})
-    return {"method": "gail", "seed": seed, "steps": result.steps, "seconds": result.seconds,
-            "config": asdict(config), "curve": result.curve, "demo_seed": demo.seed,
+    return {"method": "gail", "seed": seed, "steps": result.agent.steps,
+            "seconds": result.agent.seconds, "config": asdict(config),
+            "curve": result.agent.curve, "demo_seed": demo.seed,
             "demo_return": demo.total_return}
 
 
@@ -217,8 +204,8 @@ def _time_trpo(env_id: str, run_index: int, budget: Budget, progress: bool) -> d
     rate = result.steps / result.seconds
     return {"method": "trpo", "run": run_index, "measured_iterations": result.steps,
             "seconds": result.seconds, "iterations_per_second": rate,
-            "minutes_for_table2": TABLE2_ITERATIONS / rate / 60,
-            "extrapolated": result.steps != TABLE2_ITERATIONS}
+            "minutes_for_table2": paper.TABLE2_ITERATIONS / rate / 60,
+            "extrapolated": result.steps != paper.TABLE2_ITERATIONS}
 
 
 def _time_gan(env_id: str, run_index: int, demo: Demonstration, budget: Budget,
@@ -228,8 +215,8 @@ def _time_gan(env_id: str, run_index: int, demo: Demonstration, budget: Budget,
     rate = result.samples / result.seconds
     return {"method": "gan", "run": run_index, "measured_iterations": result.samples,
             "seconds": result.seconds, "iterations_per_second": rate,
-            "minutes_for_table2": TABLE2_ITERATIONS / rate / 60,
-            "extrapolated": result.samples != TABLE2_ITERATIONS}
+            "minutes_for_table2": paper.TABLE2_ITERATIONS / rate / 60,
+            "extrapolated": result.samples != paper.TABLE2_ITERATIONS}
 
 
 # --- the results file --------------------------------------------------------
@@ -247,7 +234,7 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
     """
     units = out / "units"
     results = {"schema": SCHEMA, "quick": budget.quick, "budget": asdict(budget),
-               "provenance": provenance(command), "environments": {}}
+               "provenance": run_record(command), "environments": {}}
     for env_id in envs:
         methods = {}
         for method in METHODS:
@@ -278,23 +265,6 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
     return results
 
 
-def return_statistics(returns: list[list[float]], resamples: int = 10_000) -> dict:
-    """Means and spreads of per-seed, per-episode returns, with a 95% bootstrap interval.
-
-    The interval resamples seeds, then episodes within each drawn seed, so
-    it reflects both sources of variation.
-    """
-    table = np.asarray(returns, dtype=float)
-    rng = np.random.default_rng(0)
-    seeds = rng.integers(0, table.shape[0], size=(resamples, table.shape[0]))
-    episodes = rng.integers(0, table.shape[1], size=(resamples, table.shape[0], table.shape[1]))
-    draws = table[seeds[..., None], episodes].mean(axis=(1, 2))
-    return {"returns": table.tolist(), "seed_means": table.mean(1).tolist(),
-            "mean": float(table.mean()), "std_episodes": float(table.std()),
-            "std_seeds": float(table.mean(1).std()),
-            "ci95": [float(np.percentile(draws, 2.5)), float(np.percentile(draws, 97.5))]}
-
-
 def read_unit(path: Path) -> dict:
     """One finished unit; a missing or unreadable file is a clear error."""
     try:
@@ -314,24 +284,6 @@ def load_results(path: Path) -> dict:
             if not row or not np.isfinite(row.get("mean", np.nan)):
                 raise OneshotError(f"{path}: {env_id} lacks a finite result for {method}")
     return record
-
-
-def provenance(command: str) -> dict:
-    """Where and how the numbers were made: commit, packages, machine, command."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                                text=True, check=True).stdout.strip()
-        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                cwd=root, capture_output=True, text=True).stdout
-        modified = [line[3:] for line in status.splitlines()]
-    except (OSError, subprocess.CalledProcessError):
-        commit, modified = "unknown", None
-    packages = {name: metadata.version(name) for name in
-                ("torch", "gymnasium", "numpy", "oneshot")}
-    return {"git_commit": commit, "git_modified_files": modified, "packages": packages,
-            "python": platform.python_version(), **machine(), "command": command,
-            "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 
 
 # --- the tables ----------------------------------------------------------------

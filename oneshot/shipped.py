@@ -1,10 +1,16 @@
-"""The artefacts the package ships: one TRPO expert and one demonstration per environment.
+"""The artefacts the package ships, and where the book's committed results are.
 
+The package ships one TRPO expert and one demonstration per environment.
 They were produced by the commands recorded in their own metadata (see
 chapter 2), so anyone can regenerate them; every later chapter starts from
 the same single demonstration.
+
+The book's results (``book/results``: the reproduction, the study, the
+benchmarks) are too large to ship with the package; :func:`results_dir`
+finds them.
 """
 
+import os
 from pathlib import Path
 
 from oneshot.errors import OneshotError
@@ -31,3 +37,35 @@ def demo_path(env_id: str) -> Path:
 def shipped_envs() -> list[str]:
     """Environments with a shipped expert."""
     return sorted(p.name for p in (DATA / "experts").glob("*") if (p / "expert.pt").is_file())
+
+
+RESULTS_VARIABLE = "ONESHOT_RESULTS"
+"""Environment variable naming the results folder, for an installed package run elsewhere."""
+
+
+def results_dir() -> Path:
+    """The book's committed results folder, ``book/results`` of a checkout.
+
+    Looked up in this order: the folder named by ``$ONESHOT_RESULTS``;
+    ``results`` under the working directory (a chapter runs in ``book/``);
+    ``book/results`` under it (the checkout's root); the checkout this
+    package was imported from (an editable install).  A folder counts only
+    if it holds ``reproduction/results.json``.
+    """
+    if named := os.environ.get(RESULTS_VARIABLE):
+        folder = Path(named)
+        if not _is_results(folder):
+            raise OneshotError(f"${RESULTS_VARIABLE}={named} holds no reproduction/results.json")
+        return folder
+    candidates = [Path.cwd() / "results", Path.cwd() / "book" / "results",
+                  Path(__file__).resolve().parent.parent / "book" / "results"]
+    for folder in candidates:
+        if _is_results(folder):
+            return folder
+    raise OneshotError("the book's results were not found (looked in ./results, ./book/results "
+                       f"and beside the package); set ${RESULTS_VARIABLE} to the book/results "
+                       "folder of a checkout")
+
+
+def _is_results(folder: Path) -> bool:
+    return (folder / "reproduction" / "results.json").is_file()

@@ -23,12 +23,11 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from oneshot import bc, gan, shipped, trpo
+from oneshot import methods, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
 from oneshot.files import write_json
-from oneshot.symmetry import augment, mirror
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
@@ -37,8 +36,8 @@ BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating
 EXTRA_DEMO_SEED = 100
 """reset seed of a multi-demonstration variant's second episode; the next ones count up."""
 
-PAPER = {"CartPole-v1": "317.97 ± 174.06", "Pendulum-v1": "-313.35 ± 137.58"}
-"""The paper's Table 1, the proposed model's mean return over 100 episodes."""
+GAN_ONLY = ("generator_loss", "discrete_input")
+"""Settings of BASE that BC, which has no D, does not have."""
 
 
 @dataclass(frozen=True)
@@ -61,32 +60,35 @@ class Variant:
                 "mirrored": self.mirrored, "demos": self.demos}
 
 
+GAN_BASE = Variant("base")
+BUDGET_1E6 = Variant("budget 10^6", changes={"samples": 1_000_000})
+BC_BASE = Variant("behavioural cloning", method="bc")
+GAN_MIRROR = Variant("GAN + mirror image (beyond the paper)", mirrored=True)
+BC_MIRROR = Variant("BC + mirror image (beyond the paper)", method="bc", mirrored=True)
+
 SHARED = [
-    Variant("base"),
     Variant("saturating G loss (eq. 4.2)", changes={"generator_loss": "saturating"}),
     Variant("m = 25, 16 windows per update", changes={"window": 25, "windows_per_update": 16}),
     Variant("m = 100, 4 windows per update", changes={"window": 100, "windows_per_update": 4}),
     Variant("16 windows per update (batch 800)", changes={"windows_per_update": 16}),
-    Variant("budget 10^6", changes={"samples": 1_000_000}),
-    Variant("behavioural cloning", method="bc"),
+    BUDGET_1E6,
+    BC_BASE,
 ]
-BEYOND = [
-    Variant("GAN + mirror image (beyond the paper)", mirrored=True),
-    Variant("BC + mirror image (beyond the paper)", method="bc", mirrored=True),
-]
+"""The variants both environments study, after the base and any of their own."""
 VARIANTS = {
     "CartPole-v1": [
-        SHARED[0],
+        GAN_BASE,
         Variant("Gumbel-softmax action into D", changes={"discrete_input": "gumbel"}),
         Variant("softmax action into D (shortcut)", changes={"discrete_input": "softmax"}),
-        *SHARED[1:],
-        *BEYOND,
+        *SHARED,
+        GAN_MIRROR, BC_MIRROR,
     ],
     "Pendulum-v1": [
+        GAN_BASE,
         *SHARED,
         Variant("demonstration from reset(seed=0)", demo_seed=0),
         Variant("demonstration from reset(seed=2)", demo_seed=2),
-        *BEYOND,
+        GAN_MIRROR, BC_MIRROR,
     ],
 }
 
@@ -108,7 +110,7 @@ class Ablation:
 def _window(m: int) -> Variant:
     """m-pair windows, as many per update as keep the batch at the base's 400 pairs."""
     if m == BASE["window"]:
-        return SHARED[0]
+        return GAN_BASE
     per_update = BASE["window"] * BASE["windows_per_update"] // m
     return Variant(f"m = {m}, {per_update} windows per update",
                    changes={"window": m, "windows_per_update": per_update})
@@ -116,15 +118,15 @@ def _window(m: int) -> Variant:
 
 def _budget(samples: int) -> Variant:
     if samples == BASE["samples"]:
-        return SHARED[0]
+        return GAN_BASE
     if samples == 1_000_000:
-        return SHARED[5]
+        return BUDGET_1E6
     mantissa, exponent = f"{samples:.0e}".split("e")
     return Variant(f"budget {mantissa} x 10^{int(exponent)}", changes={"samples": samples})
 
 
 def _demos(method: str, count: int) -> Variant:
-    first = SHARED[0] if method == "gan" else SHARED[6]
+    first = GAN_BASE if method == "gan" else BC_BASE
     if count == 1:
         return first
     return Variant(f"{method.upper()}, {count} demonstrations", method=method, demos=count)
@@ -133,7 +135,7 @@ def _demos(method: str, count: int) -> Variant:
 def _start(seed: int | None, mirrored: bool) -> Variant:
     """The demonstration from ``reset(seed=seed)`` (None: the shipped one, seed 416)."""
     if seed is None:
-        return BEYOND[0] if mirrored else SHARED[0]
+        return GAN_MIRROR if mirrored else GAN_BASE
     name = f"demonstration from reset(seed={seed})"
     return Variant(f"GAN + mirror, {name}" if mirrored else name, demo_seed=seed,
                    mirrored=mirrored)
@@ -155,8 +157,8 @@ def _ablations(env_id: str) -> list[Ablation]:
                  {"GAN": [(n, _budget(n)) for n in (300_000, 1_000_000, 3_000_000,
                                                      10_000_000)]}),
         Ablation("symmetry", "training data",
-                 {"GAN": [("demonstration", SHARED[0]), ("+ mirror image", BEYOND[0])],
-                  "BC": [("demonstration", SHARED[6]), ("+ mirror image", BEYOND[1])]},
+                 {"GAN": [("demonstration", GAN_BASE), ("+ mirror image", GAN_MIRROR)],
+                  "BC": [("demonstration", BC_BASE), ("+ mirror image", BC_MIRROR)]},
                  scale="categorical"),
     ]
     if env_id == "Pendulum-v1":
@@ -205,11 +207,10 @@ def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = Fals
     spec = variant.spec(env_id, seeds)
     demos = study_demonstrations(env_id, variant)
     demo = demos[0]
-    if variant.mirrored:
-        demos = augment(demos, mirror(env_id))
-    config = gan.default_config(env_id, **spec["settings"])
-    trainer = gan.train if variant.method == "gan" else bc.train
-    result = trainer(config, demos, list(range(seeds)), progress=progress)
+    settings = {name: value for name, value in spec["settings"].items()
+                if variant.method == "gan" or name not in GAN_ONLY}
+    method = variant.method + ("+mirror" if variant.mirrored else "")
+    result = methods.imitate(method, env_id, demos, range(seeds), settings, progress=progress)
     returns, agreement = [], []
     for k in range(seeds):
         policy = result.policy(k)
@@ -219,7 +220,7 @@ def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = Fals
                          else float(np.mean(np.abs(acted - demo.actions))))
     seed_means = [float(np.mean(r)) for r in returns]
     return {
-        **spec, "config": asdict(config), "demo_return": demo.total_return,
+        **spec, "config": asdict(result.config), "demo_return": demo.total_return,
         "train_seconds": round(result.seconds, 2), "returns": returns,
         "seed_means": seed_means, "mean": float(np.mean(seed_means)),
         "std_across_seeds": float(np.std(seed_means)),

@@ -22,6 +22,7 @@ gradient, the line search, the value fit, and finally :func:`train`.
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -30,7 +31,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
+from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint, without_retired
 from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
 from oneshot.errors import OneshotError
 from oneshot.nets import mlp
@@ -59,8 +60,6 @@ class TRPOConfig:
     """Added to F's diagonal so conjugate gradient solves a well-conditioned system."""
     cg_iterations: int = 10
     """Conjugate-gradient iterations per update."""
-    fisher_fraction: float = 1.0
-    """Fraction of the batch the Fisher-vector products are computed on."""
     backtrack_steps: int = 10
     """Line-search tries before the update is abandoned."""
     backtrack_ratio: float = 0.8
@@ -85,7 +84,6 @@ class TRPOConfig:
             "rollout_steps": self.rollout_steps >= 1, "gamma": 0 < self.gamma <= 1,
             "gae_lambda": 0 <= self.gae_lambda <= 1, "max_kl": self.max_kl > 0,
             "damping": self.damping >= 0, "cg_iterations": self.cg_iterations >= 1,
-            "fisher_fraction": 0 < self.fisher_fraction <= 1,
             "backtrack_steps": self.backtrack_steps >= 1,
             "backtrack_ratio": 0 < self.backtrack_ratio < 1, "value_lr": self.value_lr > 0,
             "value_epochs": self.value_epochs >= 0, "value_minibatch": self.value_minibatch >= 1,
@@ -374,9 +372,7 @@ def update_policy(actor: Actor, batch: dict, config: TRPOConfig) -> dict:
 
     params = list(actor.parameters())
     gradient = flat_grad(surrogate(actor, obs, actions, advantages, old_log_probs), params)
-    fisher_obs = obs[: max(1, int(len(obs) * config.fisher_fraction))]
-    fvp = fisher_vector_product(actor, fisher_obs, old_params[: len(fisher_obs)], old_log_std,
-                                config.damping)
+    fvp = fisher_vector_product(actor, obs, old_params, old_log_std, config.damping)
     direction = conjugate_gradient(fvp, gradient, config.cg_iterations)
     curvature = direction @ fvp(direction)
     full_step = torch.sqrt(2 * config.max_kl / (curvature + 1e-12)) * direction
@@ -393,11 +389,11 @@ def update_policy(actor: Actor, batch: dict, config: TRPOConfig) -> dict:
 
 
 def update_value(critic: nn.Module, optimizer, obs, targets, config: TRPOConfig,
-                 generator: torch.Generator) -> float:
+                 rng: torch.Generator) -> float:
     """Regress V(s) on the GAE value targets with a few epochs of Adam minibatches."""
     loss = torch.tensor(0.0)
     for _ in range(config.value_epochs):
-        order = torch.randperm(len(obs), generator=generator)
+        order = torch.randperm(len(obs), generator=rng)
         for start in range(0, len(obs), config.value_minibatch):
             index = order[start : start + config.value_minibatch]
             loss = ((critic(obs[index]).squeeze(-1) - targets[index]) ** 2).mean()
@@ -408,7 +404,7 @@ def update_value(critic: nn.Module, optimizer, obs, targets, config: TRPOConfig,
 
 
 def improve(actor: Actor, critic: nn.Module, optimizer, rollout: Rollout, config: TRPOConfig,
-            generator: torch.Generator) -> dict:
+            rng: torch.Generator) -> dict:
     """Learn from one rollout: GAE on ``rollout.rewards``, the TRPO step, the value fit.
 
     Whatever the rewards are, the environment's or a learned one (GAIL, chapter 6),
@@ -427,8 +423,7 @@ def improve(actor: Actor, critic: nn.Module, optimizer, rollout: Rollout, config
         "advantages": normalize(advantages.reshape(-1)),
     }
     stats = update_policy(actor, flat, config)
-    value_loss = update_value(critic, optimizer, flat["obs"], targets.reshape(-1), config,
-                              generator)
+    value_loss = update_value(critic, optimizer, flat["obs"], targets.reshape(-1), config, rng)
     return {**stats, "value_loss": value_loss}
 
 
@@ -437,21 +432,22 @@ def improve(actor: Actor, critic: nn.Module, optimizer, rollout: Rollout, config
 
 @dataclass
 class TRPOResult:
-    """A trained expert: its networks, learning curve and cost."""
+    """A trained policy (the expert, or GAIL's agent): its networks, learning curve and cost."""
 
     config: TRPOConfig
     actor: Actor
     normalizer: ObservationNormalizer
     curve: list[dict]
-    """One record per update: env steps so far and the mean return of the episodes finished."""
+    """One record per update: env steps and wall seconds so far, the mean true return of the
+    episodes finished, TRPO's KL, acceptance and value loss, and a learned reward's record."""
     steps: int
     seconds: float
 
-    def policy(self) -> "ExpertPolicy":
-        return ExpertPolicy(env_spaces(self.config.env_id), self.actor, self.normalizer)
+    def policy(self) -> "ActorPolicy":
+        return ActorPolicy(env_spaces(self.config.env_id), self.actor, self.normalizer)
 
 
-class ExpertPolicy:
+class ActorPolicy:
     """The deterministic expert as a batched numpy policy (see oneshot.policies).
 
     A ``Box`` action is the Gaussian's mean clipped to the bounds, i.e. the
@@ -484,11 +480,25 @@ def save_expert(result: TRPOResult, path: str | Path, provenance: dict) -> None:
                     policy_modules(result.actor, result.normalizer).state_dict(), record)
 
 
-def load_expert(path: str | Path, env_id: str | None = None) -> ExpertPolicy:
+RETIRED_SETTINGS = {"fisher_fraction": 1.0}
+"""Settings older checkpoints record, each at the one value that behaves as today's code."""
+
+
+def load_expert(path: str | Path, env_id: str | None = None) -> ActorPolicy:
     """Rebuild a saved expert, checking the file first (``weights_only=True``)."""
     record = read_checkpoint(path, "trpo", env_id)
+    return policy_from_checkpoint(record, record["config"], path)
+
+
+def policy_from_checkpoint(record: dict, settings: dict, path: str | Path) -> ActorPolicy:
+    """The deterministic actor of a checked checkpoint record, built from TRPO ``settings``.
+
+    One loader for every policy TRPO trained: the expert's (``settings`` is
+    the record's config) and GAIL's (its config's ``policy``, chapter 6).
+    """
     try:
-        config = TRPOConfig(**{**record["config"], "hidden": tuple(record["config"]["hidden"])})
+        settings = without_retired(dict(settings), RETIRED_SETTINGS, path)
+        config = TRPOConfig(**{**settings, "hidden": tuple(settings["hidden"])})
     except (TypeError, KeyError) as error:
         raise OneshotError(f"{path}: TRPO settings are not valid ({error})") from None
     if config.env_id != record["env_id"]:
@@ -497,14 +507,25 @@ def load_expert(path: str | Path, env_id: str | None = None) -> ExpertPolicy:
     actor = Actor(spaces, config.hidden, config.init_log_std)
     normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
     load_weights(policy_modules(actor, normalizer), record["state_dict"], path)
-    return ExpertPolicy(spaces, actor, normalizer, record["provenance"])
+    return ActorPolicy(spaces, actor, normalizer, record["provenance"])
 
 
-def train(config: TRPOConfig, progress: bool = False) -> TRPOResult:
-    """Train a TRPO expert on ``config.env_id`` from scratch; deterministic per seed."""
+LearnedReward = Callable[[Rollout], tuple[torch.Tensor, dict]]
+"""Rewards in place of the environment's, from a rollout: shaped like ``rollout.rewards``,
+with a record of how they were made for the learning curve (GAIL's D, chapter 6)."""
+
+
+def train(config: TRPOConfig, progress: bool = False,
+          reward: LearnedReward | None = None) -> TRPOResult:
+    """Train a TRPO policy on ``config.env_id`` from scratch; deterministic per seed.
+
+    With ``reward`` the policy learns from the rewards it returns and never
+    from the environment's, which are only summed into the curve's true
+    returns; without it, this is chapter 2's expert.
+    """
     spaces = env_spaces(config.env_id)
     seed_everything(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
+    rng = torch.Generator().manual_seed(config.seed)
     actor = Actor(spaces, config.hidden, config.init_log_std)
     critic = mlp([spaces.obs_dim, *config.hidden, 1])
     optimizer = torch.optim.Adam(critic.parameters(), lr=config.value_lr)
@@ -524,13 +545,18 @@ def train(config: TRPOConfig, progress: bool = False) -> TRPOResult:
                                        running_returns)
         steps += batch_size
         normalizer.update(rollout.raw_observations)
-        stats = improve(actor, critic, optimizer, rollout, config, generator)
+        learned = {}
+        if reward is not None:
+            rewards, learned = reward(rollout)
+            rollout = replace(rollout, rewards=rewards)
+        stats = improve(actor, critic, optimizer, rollout, config, rng)
         episodes = rollout.episode_returns
         curve.append({
-            "steps": steps,
+            "steps": steps, "seconds": time.perf_counter() - start,
             "episodes": len(episodes),
             "mean_return": float(np.mean(episodes)) if episodes else None,
             "kl": stats["kl"], "accepted": stats["accepted"], "value_loss": stats["value_loss"],
+            **learned,
         })
         bar.update(batch_size)
         if episodes:

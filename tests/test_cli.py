@@ -127,7 +127,7 @@ def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
 def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_path):
     import torch
 
-    from oneshot import gan, shipped
+    from oneshot import gan, imitation, shipped
     from oneshot.demos import Demonstration
 
     out = tmp_path / "gan"
@@ -141,6 +141,6 @@ def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_p
     config = gan.default_config("CartPole-v1", samples=2000)
     trained = gan.train(config, demo, [3, 4])  # the same machine: the same numbers exactly
     for k, seed in enumerate([3, 4]):
-        saved = gan.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
+        saved = imitation.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
         with torch.no_grad():
             assert torch.equal(saved.generator(states), trained.policy(k).generator(states))

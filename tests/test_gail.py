@@ -26,7 +26,8 @@ def _tiny(**overrides) -> gail.GAILConfig:
 
 
 def _weights(result: gail.GAILResult) -> dict[str, torch.Tensor]:
-    modules = {"actor": result.actor, "normalizer": result.normalizer, "d": result.discriminator}
+    modules = {"actor": result.agent.actor, "normalizer": result.agent.normalizer,
+               "d": result.discriminator}
     return {f"{name}.{key}": value for name, module in modules.items()
             for key, value in module.state_dict().items()}
 
@@ -34,7 +35,7 @@ def _weights(result: gail.GAILResult) -> dict[str, torch.Tensor]:
 @pytest.mark.parametrize(("name", "value"), [
     ("reward", "env"), ("total_steps", 0), ("discriminator_lr", 0.0),
     ("discriminator_steps", -1), ("discriminator_minibatch", 0), ("discriminator_hidden", ()),
-    ("gradient_penalty", -1.0), ("max_kl", 0.0),
+    ("max_kl", 0.0),
 ])
 def test_out_of_range_settings_are_refused(name, value):
     with pytest.raises(OneshotError, match=name):
@@ -69,24 +70,25 @@ def test_training_repeats_and_never_learns_from_the_environment_reward(demo, mon
     first, again = gail.train(_tiny(), demo), gail.train(_tiny(), demo)
     weights = _weights(first)
     assert all(torch.equal(weights[k], v) for k, v in _weights(again).items())
-    untimed = [{k: v for k, v in c.items() if k != "seconds"} for c in first.curve]
-    assert untimed == [{k: v for k, v in c.items() if k != "seconds"} for c in again.curve]
+    untimed = [{k: v for k, v in c.items() if k != "seconds"} for c in first.agent.curve]
+    assert untimed == [{k: v for k, v in c.items() if k != "seconds"} for c in again.agent.curve]
 
     # the same run, with every reward the environment pays replaced by noise
-    real = gail.make_vector_env
+    real = trpo.make_vector_env
     rng = np.random.default_rng(0)
 
     def noisy(env_id, num_envs):
         return gym.wrappers.vector.TransformReward(
             real(env_id, num_envs), lambda r: 1000 * rng.normal(size=np.shape(r)))
 
-    monkeypatch.setattr(gail, "make_vector_env", noisy)
+    monkeypatch.setattr(trpo, "make_vector_env", noisy)
     noise = gail.train(_tiny(), demo)
     assert all(torch.equal(weights[k], v) for k, v in _weights(noise).items())
-    learned = [(c["d_agent"], c["d_expert"], c["kl"]) for c in first.curve]
-    assert learned == [(c["d_agent"], c["d_expert"], c["kl"]) for c in noise.curve]
+    learned = [(c["d_agent"], c["d_expert"], c["kl"]) for c in first.agent.curve]
+    assert learned == [(c["d_agent"], c["d_expert"], c["kl"]) for c in noise.agent.curve]
     # ... while the reported true returns did see the noise
-    assert [c["mean_return"] for c in noise.curve] != [c["mean_return"] for c in first.curve]
+    assert ([c["mean_return"] for c in noise.agent.curve]
+            != [c["mean_return"] for c in first.agent.curve])
 
 
 def test_the_rewards_trpo_sees_are_read_off_d(demo, monkeypatch):
@@ -120,7 +122,7 @@ def test_a_short_run_imitates_better_than_random(demo):
     result = gail.train(gail.default_config(ENV, total_steps=24_576, seed=1), demo)
     random = evaluate(ENV, RandomPolicy(ENV, seed=0), episodes=20).mean
     assert evaluate(ENV, result.policy(), episodes=20).mean > 3 * random
-    first, last = result.curve[0], result.curve[-1]
+    first, last = result.agent.curve[0], result.agent.curve[-1]
     assert last["mean_return"] > 3 * first["mean_return"]
 
 
@@ -177,3 +179,25 @@ def test_a_corrupted_policy_is_refused(saved, tmp_path):
     bad.write_bytes(data[: len(data) // 2])
     with pytest.raises(OneshotError, match="not a readable checkpoint"):
         gail.load_policy(bad)
+
+
+def test_a_checkpoint_of_a_retired_gail_setting_loads_only_at_its_old_default(saved, tmp_path):
+    result, path = saved
+    record = torch.load(path, weights_only=True)
+    old = tmp_path / "old.pt"
+    obs = np.random.default_rng(0).normal(size=(50, 4)).astype(np.float32)
+    save_checkpoint(old, "gail", ENV, {**record["config"], "gradient_penalty": 0.0},
+                    record["state_dict"], {})
+    np.testing.assert_array_equal(gail.load_policy(old)(obs), result.policy()(obs))
+    save_checkpoint(old, "gail", ENV, {**record["config"], "gradient_penalty": 0.1},
+                    record["state_dict"], {})
+    with pytest.raises(OneshotError, match=r"gradient_penalty=0\.1 is no longer supported"):
+        gail.load_policy(old)
+
+
+def test_the_committed_gail_policies_still_load():
+    from oneshot import results_dir
+
+    for env_id in ("CartPole-v1", "Pendulum-v1"):
+        path = results_dir() / "reproduction" / "policies" / env_id / "gail_seed0.pt"
+        assert callable(gail.load_policy(path, env_id))

@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import bc, gan
+from oneshot import bc, gan, imitation
 from oneshot.demos import record_demonstration
 from oneshot.envs import env_spaces
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
-from oneshot.policies import RandomPolicy, load_policy
+from oneshot.methods import load_policy
+from oneshot.policies import RandomPolicy
 
 
 def test_generator_and_discriminator_have_the_papers_shapes(cartpole_demo):
@@ -26,7 +27,7 @@ def test_generator_and_discriminator_have_the_papers_shapes(cartpole_demo):
 def test_one_discriminator_step_moves_toward_separating_the_pairs(cartpole_demo):
     spaces = env_spaces("CartPole-v1")
     config = gan.default_config("CartPole-v1")
-    data = gan.prepare(cartpole_demo)
+    data = imitation.prepare(cartpole_demo)
     generator, discriminator = gan.initial_networks(config, data, seed=0)
     optimizer = torch.optim.Adam(discriminator.parameters(), lr=3e-4)
     states, expert = data.states, data.expert_actions
@@ -34,7 +35,7 @@ def test_one_discriminator_step_moves_toward_separating_the_pairs(cartpole_demo)
                                  torch.Generator())
 
     def loss():
-        return gan.discriminator_loss(discriminator(torch.cat([states, expert], -1)),
+        return imitation.discriminator_loss(discriminator(torch.cat([states, expert], -1)),
                                       discriminator(torch.cat([states, fake.detach()], -1)))
 
     before = loss()
@@ -160,7 +161,7 @@ def test_a_short_seeded_run_on_cartpole_beats_random_by_a_wide_margin(cartpole_d
 
 
 def test_behavioural_cloning_fits_the_demonstration(cartpole_demo):
-    result = bc.train(gan.default_config("CartPole-v1", samples=1_000_000), cartpole_demo, [0])
+    result = bc.train(bc.default_config("CartPole-v1", samples=1_000_000), cartpole_demo, [0])
     agreement = (result.policy(0)(cartpole_demo.observations) == cartpole_demo.actions).mean()
     assert agreement > 0.95
 
@@ -174,7 +175,7 @@ def test_box_policies_stay_inside_the_bounds(pendulum_demo):
 def test_saved_policies_round_trip_through_the_policy_loader(tmp_path, pendulum_demo):
     result = gan.train(gan.default_config("Pendulum-v1", samples=2_000), pendulum_demo, [0])
     path = tmp_path / "policy.pt"
-    gan.save_policy(result.policy(0), path, "gan", {}, {"command": "test"})
+    imitation.save_policies(result, "gan", [path], {"command": "test"})
     loaded = load_policy(str(path), "Pendulum-v1")
     states = pendulum_demo.observations
     np.testing.assert_array_equal(loaded(states), result.policy(0)(states))

@@ -7,6 +7,7 @@ import pytest
 
 from oneshot import gan, reproduce, study
 from oneshot.errors import OneshotError
+from oneshot.evaluate import return_statistics
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,
@@ -84,8 +85,8 @@ def test_results_are_validated_before_use(tmp_path):
 
 
 def test_the_bootstrap_interval_covers_the_mean_and_widens_with_spread():
-    tight = reproduce.return_statistics([[10.0, 10.5, 9.5]] * 3)
-    loose = reproduce.return_statistics([[0.0, 20.0, 10.0], [5.0, 15.0, 10.0], [10, 10, 10]])
+    tight = return_statistics([[10.0, 10.5, 9.5]] * 3)
+    loose = return_statistics([[0.0, 20.0, 10.0], [5.0, 15.0, 10.0], [10, 10, 10]])
     assert tight["ci95"][0] <= 10.0 <= tight["ci95"][1]
     assert loose["ci95"][1] - loose["ci95"][0] > tight["ci95"][1] - tight["ci95"][0]
     assert loose["std_seeds"] == 0.0 and loose["std_episodes"] > 0

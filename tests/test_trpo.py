@@ -209,3 +209,36 @@ def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
     torch.save({"format": "oneshot-policy", "payload": Payload()}, path)
     with pytest.raises(OneshotError, match="not a readable checkpoint"):
         trpo.load_expert(path)
+
+
+def test_a_retired_setting_loads_only_at_the_value_that_behaves_as_today(small_expert, tmp_path):
+    result, path = small_expert
+    record = torch.load(path, weights_only=True)
+    old = tmp_path / "old.pt"
+    obs = np.random.default_rng(1).normal(size=(20, 4)).astype(np.float32)
+    save_checkpoint(old, "trpo", "CartPole-v1", {**record["config"], "fisher_fraction": 1.0},
+                    record["state_dict"], {})
+    np.testing.assert_array_equal(trpo.load_expert(old)(obs), result.policy()(obs))
+    save_checkpoint(old, "trpo", "CartPole-v1", {**record["config"], "fisher_fraction": 0.5},
+                    record["state_dict"], {})
+    with pytest.raises(OneshotError, match=r"fisher_fraction=0\.5 is no longer supported"):
+        trpo.load_expert(old)
+
+
+def test_a_learned_reward_replaces_the_environments(monkeypatch):
+    seen = []
+    gae = trpo.gae
+
+    def gae_spy(rewards, *args):
+        seen.append(rewards.clone())
+        return gae(rewards, *args)
+
+    def minus_two(rollout):
+        return torch.full_like(rollout.rewards, -2.0), {"paid": -2.0}
+
+    monkeypatch.setattr(trpo, "gae", gae_spy)
+    config = trpo.default_config("CartPole-v1", total_steps=2048)
+    result = trpo.train(config, reward=minus_two)
+    assert len(seen) == 1 and torch.equal(seen[0], torch.full((256, 8), -2.0))
+    assert result.curve[0]["paid"] == -2.0
+    assert result.curve[0]["mean_return"] > 0, "the curve still reports the true return"

@@ -1,0 +1,277 @@
+"""What every imitator of the one demonstration shares (chapters 3 to 6).
+
+The paper's GAN (``oneshot.gan``), behavioural cloning (``oneshot.bc``) and
+GAIL's discriminator (``oneshot.gail``) all read the demonstration the same
+way, and the first two also train and ship the same generator G(s) -> a:
+
+- the settings of a run over windows (:class:`ImitationConfig`);
+- the demonstration as tensors: states standardised by the demonstration's
+  own statistics, actions as D sees them (:func:`prepare`,
+  :func:`encode_actions`): one-hot for a ``Discrete`` space, the bounds
+  mapped to [-1, 1] for a ``Box``;
+- the check that a demonstration fits the run (:func:`check_demonstrations`);
+- the discriminator's loss, eq. 4.1, the same for the GAN's D and GAIL's
+  (:func:`discriminator_loss`);
+- the batches of sub-demonstrations tau_k, in a fresh random order every
+  pass (:class:`WindowBatches`, chapter 3);
+- the loss curves (:class:`Curves`);
+- the trained G as a deterministic policy, and its checkpoint
+  (:class:`GeneratorPolicy`, :func:`save_policies`, :func:`load_policy`).
+"""
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from itertools import islice
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from oneshot import paper
+from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
+from oneshot.demos import Demonstration
+from oneshot.envs import EnvSpaces, env_spaces
+from oneshot.errors import OneshotError
+from oneshot.nets import mlp
+from oneshot.windows import ORDERS, demonstration_windows, window_order
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """The settings of a run over the demonstration's windows, shared by the GAN and BC."""
+
+    env_id: str
+    samples: int = 10_000_000
+    """Iterations: state-action samples processed by updates, per seed."""
+    window: int = 50
+    """m, the length of a sub-demonstration tau_k."""
+    windows_per_update: int = 8
+    """Sub-demonstrations in one update's batch (batch = window * windows_per_update)."""
+    learning_rate: float = paper.NETWORK["learning_rate"]
+    """Adam's learning rate (the paper's 0.0003)."""
+    hidden: tuple[int, ...] = paper.NETWORK["hidden"]
+    """Hidden layers of every network (the paper's 2 x 32)."""
+    order: str = "random"
+    """Window order: 'random' (a fresh permutation every pass, the paper's) or
+    'sequential' (k = 0, 1, 2, ... over and over, chapter 3's counter-example)."""
+    records: int = 100
+    """Points of the loss curves over the run."""
+
+    def __post_init__(self) -> None:
+        if self.order not in ORDERS:
+            raise OneshotError(f"order must be one of {ORDERS}")
+        for name in ("samples", "window", "windows_per_update", "records"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise OneshotError(f"{name} must be a positive integer, got {value!r}")
+        if not self.learning_rate > 0:
+            raise OneshotError(f"learning_rate must be positive, got {self.learning_rate}")
+        if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
+            raise OneshotError(f"hidden must be positive layer sizes, got {self.hidden!r}")
+
+    @property
+    def batch_size(self) -> int:
+        return self.window * self.windows_per_update
+
+
+# --- the demonstration as the networks see it ------------------------------------
+
+
+Demonstrations = Demonstration | Sequence[Demonstration]
+"""One demonstration, the paper's setting, or several (a demonstration and its mirror image)."""
+
+
+def as_list(demos: Demonstrations) -> list[Demonstration]:
+    return [demos] if isinstance(demos, Demonstration) else list(demos)
+
+
+def check_demonstrations(demos: Demonstrations, env_id: str, window: int = 1) -> None:
+    """A clear error unless there are demonstrations, all of ``env_id``, each holding a window."""
+    demos = as_list(demos)
+    if not demos:
+        raise OneshotError("no demonstration to learn from")
+    for demo in demos:
+        if demo.env_id != env_id:
+            raise OneshotError(f"the demonstration is for {demo.env_id}, not {env_id}")
+        if window > len(demo):
+            raise OneshotError(
+                f"window m={window} is longer than the demonstration (T={len(demo)})")
+
+
+@dataclass(frozen=True)
+class DemoTensors:
+    """A demonstration prepared for training: standardised states, D's expert actions."""
+
+    states: torch.Tensor
+    """(T, obs_dim), standardised by the demonstration's own mean and std."""
+    expert_actions: torch.Tensor
+    """(T, action features): one-hot for Discrete, scaled to [-1, 1] for Box."""
+    state_mean: torch.Tensor
+    state_std: torch.Tensor
+
+
+def prepare(demos: Demonstrations) -> DemoTensors:
+    """Standardise the states (the networks' inputs) and encode the expert's actions.
+
+    Several demonstrations are laid end to end, in order; windows never
+    cross from one to the next (``oneshot.windows.demonstration_windows``).
+    """
+    demos = as_list(demos)
+    spaces = env_spaces(demos[0].env_id)
+    states = torch.as_tensor(np.concatenate([demo.observations for demo in demos]))
+    actions = torch.as_tensor(np.concatenate([demo.actions for demo in demos]))
+    mean, std = states.mean(0), states.std(0, unbiased=False) + 1e-6
+    return DemoTensors((states - mean) / std, encode_actions(actions, spaces), mean, std)
+
+
+def encode_actions(actions: torch.Tensor, spaces: EnvSpaces) -> torch.Tensor:
+    """Actions as a discriminator sees them: one-hot (Discrete), or [low, high] -> [-1, 1] (Box)."""
+    if spaces.discrete:
+        return F.one_hot(actions.long(), spaces.act_dim).float()
+    return to_unit(actions.float(), spaces)
+
+
+def to_unit(actions: torch.Tensor, spaces: EnvSpaces) -> torch.Tensor:
+    """Box actions mapped from [low, high] to [-1, 1], the scale D sees."""
+    low, high = torch.as_tensor(spaces.action_low), torch.as_tensor(spaces.action_high)
+    return 2 * (actions - low) / (high - low) - 1
+
+
+# --- the discriminator's objective -------------------------------------------------
+
+
+def discriminator_loss(expert_logits: torch.Tensor, generated_logits: torch.Tensor
+                       ) -> torch.Tensor:
+    """-L(G, D) of eq. 4.1: D maximises log D(expert) + log(1 - D(generated)).
+
+    The GAN's D (chapter 4) and GAIL's (eq. 6.1, chapter 6) minimise this one loss.
+
+    With D = sigmoid(logit): -log D = softplus(-logit), -log(1 - D) = softplus(logit).
+    Logits of shape (B, 1) give a number; (K, B, 1), each seed's own mean loss, (K,).
+    """
+    return (F.softplus(-expert_logits) + F.softplus(generated_logits)).mean(dim=(-2, -1))
+
+
+# --- what a trainer draws and records ----------------------------------------------
+
+
+def initial_generator(config: ImitationConfig, seed: int) -> nn.Sequential:
+    """G as its seed makes it: ``torch.manual_seed(seed)``, then the network.
+
+    Every trainer of G starts here, the plain and the batched ones, the GAN's
+    and BC's, so one seed means one initial G; the GAN's D is drawn next.
+    """
+    spaces = env_spaces(config.env_id)
+    torch.manual_seed(seed)
+    return mlp([spaces.obs_dim, *config.hidden, spaces.act_dim])
+
+
+class WindowBatches:
+    """The timesteps of one update's batch: ``windows_per_update`` windows tau_k (chapter 3).
+
+    The windows come in ``config.order`` for ``seed``: for 'random', a fresh
+    permutation of all T - m + 1 of them on every pass.
+    """
+
+    def __init__(self, config: ImitationConfig, demos: Demonstrations, seed: int):
+        lengths = [len(demo) for demo in as_list(demos)]
+        self.windows = torch.as_tensor(demonstration_windows(lengths, config.window))
+        self.order = window_order(len(self.windows), config.order, seed)
+        self.per_update = config.windows_per_update
+
+    def next(self, size: int) -> torch.Tensor:
+        """The next batch's timesteps, cut to ``size`` (the budget's last batch may be short)."""
+        return self.windows[list(islice(self.order, self.per_update))].flatten()[:size]
+
+
+class Curves:
+    """Loss curves: means of per-update values over each stretch of ``samples / records``."""
+
+    def __init__(self, config: ImitationConfig):
+        self.every = max(1, config.samples // config.records)
+        self.last, self.next = config.samples, self.every
+        self.records: list[dict] = []
+        self.totals: dict[str, torch.Tensor] = {}
+        self.updates = 0
+
+    def add(self, samples: int, **values: torch.Tensor) -> None:
+        """One update's values, each a number or one per seed; a record when one is due."""
+        for name, value in values.items():
+            self.totals[name] = self.totals.get(name, 0) + value.detach().reshape(-1)
+        self.updates += 1
+        if samples >= self.next or samples == self.last:
+            self.records.append({"samples": samples, **{
+                name: (total / self.updates).tolist() for name, total in self.totals.items()}})
+            self.totals, self.updates, self.next = {}, 0, self.next + self.every
+
+
+# --- the learned policy ----------------------------------------------------------
+
+
+class Generator(nn.Module):
+    """One trained G with its input standardisation: raw outputs from raw states."""
+
+    def __init__(self, spaces: EnvSpaces, hidden: tuple[int, ...]):
+        super().__init__()
+        self.hidden = tuple(hidden)
+        self.net = mlp([spaces.obs_dim, *hidden, spaces.act_dim])
+        self.register_buffer("state_mean", torch.zeros(spaces.obs_dim))
+        self.register_buffer("state_std", torch.ones(spaces.obs_dim))
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return self.net((states - self.state_mean) / self.state_std)
+
+
+class GeneratorPolicy:
+    """G as a deterministic batched numpy policy: the argmax, or the squashed output."""
+
+    def __init__(self, spaces: EnvSpaces, generator: Generator, provenance: dict | None = None):
+        self.spaces, self.generator = spaces, generator.eval()
+        self.provenance = provenance or {}
+
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            raw = self.generator(torch.as_tensor(observations))
+        if self.spaces.discrete:
+            return raw.argmax(-1).numpy()
+        low, high = self.spaces.action_low, self.spaces.action_high
+        return (low + (np.tanh(raw.numpy()) + 1) / 2 * (high - low)).astype(np.float32)
+
+
+def export_policy(weights: dict[str, torch.Tensor], data: DemoTensors,
+                  config: ImitationConfig) -> GeneratorPolicy:
+    """One generator's weights (a result's ``generators[k]`` or a snapshot's) as a policy."""
+    spaces = env_spaces(config.env_id)
+    generator = Generator(spaces, config.hidden)
+    generator.net.load_state_dict(weights)
+    generator.state_mean.copy_(data.state_mean)
+    generator.state_std.copy_(data.state_std)
+    return GeneratorPolicy(spaces, generator)
+
+
+def save_policies(result, method: str, paths: Sequence[str | Path], provenance: dict) -> None:
+    """Write seed k of a GAN or BC result to ``paths[k]``, checkpoints of kind 'generator'.
+
+    The checkpoint records ``method`` ('gan' or 'bc', '+mirror' if so), the
+    run's settings, its seed and ``provenance``.
+    """
+    settings = {**asdict(result.config), "method": method}
+    for k, (seed, path) in enumerate(zip(result.seeds, paths, strict=True)):
+        policy = result.policy(k)
+        save_checkpoint(path, "generator", result.config.env_id, settings,
+                        policy.generator.state_dict(), {**provenance, "seed": seed})
+
+
+def load_policy(path: str | Path, env_id: str | None = None) -> GeneratorPolicy:
+    """Rebuild a saved generator policy (GAN or BC), checking the file first."""
+    record = read_checkpoint(path, "generator", env_id)
+    try:
+        hidden = tuple(int(h) for h in record["config"]["hidden"])
+    except (KeyError, TypeError, ValueError):
+        raise OneshotError(f"{path}: generator settings lack valid hidden sizes") from None
+    spaces = env_spaces(record["env_id"])
+    generator = Generator(spaces, hidden)
+    load_weights(generator, record["state_dict"], path)
+    return GeneratorPolicy(spaces, generator, record["provenance"])

@@ -1,0 +1,55 @@
+"""The registry of methods: one train-and-save, one loader for every checkpoint kind."""
+
+import numpy as np
+import pytest
+import torch
+
+from oneshot import gan, methods, shipped
+from oneshot.demos import Demonstration
+from oneshot.errors import OneshotError
+from oneshot.policies import RandomPolicy
+from oneshot.symmetry import augment, mirror
+
+ENV = "Pendulum-v1"
+
+
+@pytest.fixture(scope="module")
+def demo() -> Demonstration:
+    return Demonstration.load(shipped.demo_path(ENV), ENV)
+
+
+def test_imitate_trains_saves_and_records_the_method(demo, tmp_path):
+    paths = [tmp_path / "a.pt", tmp_path / "b.pt"]
+    result = methods.imitate("gan+mirror", ENV, [demo], [3, 4], {"samples": 2_000}, paths,
+                             {"command": "test"})
+    alone = gan.train(gan.default_config(ENV, samples=2_000),
+                      augment([demo], mirror(ENV)), [3, 4])
+    for k, path in enumerate(paths):
+        record = torch.load(path, weights_only=True)
+        assert record["config"]["method"] == "gan+mirror" and record["config"]["samples"] == 2_000
+        assert record["provenance"]["seed"] == [3, 4][k]
+        assert record["provenance"]["command"] == "test"
+        loaded = methods.load_policy(str(path), ENV)
+        np.testing.assert_array_equal(loaded(demo.observations),
+                                      alone.policy(k)(demo.observations))
+    assert result.config == alone.config
+
+
+def test_bc_has_no_gan_settings(demo):
+    with pytest.raises(TypeError):
+        methods.imitate("bc", ENV, [demo], [0], {"samples": 500, "generator_loss": "saturating"})
+
+
+@pytest.mark.parametrize("method", ["gail", "gan+noise", "GAN"])
+def test_an_unknown_imitation_method_is_refused(demo, method):
+    with pytest.raises(OneshotError, match="unknown imitation method"):
+        methods.imitate(method, ENV, [demo], [0])
+
+
+def test_every_checkpoint_kind_and_name_has_one_loader():
+    assert set(methods.CHECKPOINT_LOADERS) == {"trpo", "generator", "gail"}
+    assert isinstance(methods.load_policy("random", ENV), RandomPolicy)
+    expert = methods.load_policy("expert", ENV)
+    assert expert(np.zeros((2, 3), dtype=np.float32)).shape == (2, 1)
+    with pytest.raises(OneshotError, match="neither 'random', 'expert' nor an existing file"):
+        methods.load_policy("nowhere.pt", ENV)
