@@ -47,7 +47,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from oneshot import paper, trpo
-from oneshot.checkpoints import read_checkpoint, save_checkpoint, without_retired
+from oneshot.checkpoints import positive_sizes, read_checkpoint, save_checkpoint, without_retired
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.errors import OneshotError
 from oneshot.imitation import (
@@ -93,7 +93,7 @@ class GAILConfig:
             "discriminator_steps": self.discriminator_steps >= 0,
             "discriminator_minibatch": self.discriminator_minibatch >= 1,
             "discriminator_hidden": len(self.discriminator_hidden) >= 1
-            and min(self.discriminator_hidden) >= 1,
+            and all(type(size) is int and size >= 1 for size in self.discriminator_hidden),
         }
         if bad := [name for name, ok in checks.items() if not ok]:
             raise OneshotError(f"GAIL setting {bad[0]}={getattr(self, bad[0])!r} is out of range")
@@ -283,7 +283,8 @@ def load_policy(path: str | Path, env_id: str | None = None) -> trpo.ActorPolicy
     try:
         if not isinstance(policy, dict):
             raise KeyError("policy")
-        settings["discriminator_hidden"] = tuple(settings["discriminator_hidden"])
+        settings["discriminator_hidden"] = positive_sizes(
+            settings.get("discriminator_hidden"), path, "discriminator_hidden")
         config = GAILConfig(**settings)
     except (TypeError, KeyError) as error:
         raise OneshotError(f"{path}: GAIL settings are not valid ({error})") from None

@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from oneshot import paper
-from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint
+from oneshot.checkpoints import load_weights, positive_sizes, read_checkpoint, save_checkpoint
 from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces
 from oneshot.errors import OneshotError
@@ -68,7 +68,7 @@ class ImitationConfig:
                 raise OneshotError(f"{name} must be a positive integer, got {value!r}")
         if not self.learning_rate > 0:
             raise OneshotError(f"learning_rate must be positive, got {self.learning_rate}")
-        if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
+        if not self.hidden or not all(type(h) is int and h >= 1 for h in self.hidden):
             raise OneshotError(f"hidden must be positive layer sizes, got {self.hidden!r}")
 
     @property
@@ -267,11 +267,10 @@ def save_policies(result, method: str, paths: Sequence[str | Path], provenance: 
 def load_policy(path: str | Path, env_id: str | None = None) -> GeneratorPolicy:
     """Rebuild a saved generator policy (GAN or BC), checking the file first."""
     record = read_checkpoint(path, "generator", env_id)
-    try:
-        hidden = tuple(int(h) for h in record["config"]["hidden"])
-    except (KeyError, TypeError, ValueError):
-        raise OneshotError(f"{path}: generator settings lack valid hidden sizes") from None
+    hidden = positive_sizes(record["config"].get("hidden"), path)
     spaces = env_spaces(record["env_id"])
     generator = Generator(spaces, hidden)
     load_weights(generator, record["state_dict"], path)
+    if not (generator.state_std > 0).all():
+        raise OneshotError(f"{path}: state_std must be positive, or G's inputs are NaN")
     return GeneratorPolicy(spaces, generator, record["provenance"])

@@ -31,7 +31,13 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from oneshot.checkpoints import load_weights, read_checkpoint, save_checkpoint, without_retired
+from oneshot.checkpoints import (
+    load_weights,
+    positive_sizes,
+    read_checkpoint,
+    save_checkpoint,
+    without_retired,
+)
 from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
 from oneshot.errors import OneshotError
 from oneshot.nets import mlp
@@ -87,7 +93,8 @@ class TRPOConfig:
             "backtrack_steps": self.backtrack_steps >= 1,
             "backtrack_ratio": 0 < self.backtrack_ratio < 1, "value_lr": self.value_lr > 0,
             "value_epochs": self.value_epochs >= 0, "value_minibatch": self.value_minibatch >= 1,
-            "hidden": len(self.hidden) >= 1 and min(self.hidden) >= 1,
+            "hidden": len(self.hidden) >= 1
+            and all(type(size) is int and size >= 1 for size in self.hidden),
         }
         if bad := [name for name, ok in checks.items() if not ok]:
             raise OneshotError(f"TRPO setting {bad[0]}={getattr(self, bad[0])!r} is out of range")
@@ -496,10 +503,11 @@ def policy_from_checkpoint(record: dict, settings: dict, path: str | Path) -> Ac
     One loader for every policy TRPO trained: the expert's (``settings`` is
     the record's config) and GAIL's (its config's ``policy``, chapter 6).
     """
+    settings = without_retired(dict(settings), RETIRED_SETTINGS, path)
     try:
-        settings = without_retired(dict(settings), RETIRED_SETTINGS, path)
-        config = TRPOConfig(**{**settings, "hidden": tuple(settings["hidden"])})
-    except (TypeError, KeyError) as error:
+        hidden = positive_sizes(settings.get("hidden"), path)
+        config = TRPOConfig(**{**settings, "hidden": hidden})
+    except TypeError as error:
         raise OneshotError(f"{path}: TRPO settings are not valid ({error})") from None
     if config.env_id != record["env_id"]:
         raise OneshotError(f"{path}: settings are for {config.env_id}, not {record['env_id']}")
@@ -507,6 +515,8 @@ def policy_from_checkpoint(record: dict, settings: dict, path: str | Path) -> Ac
     actor = Actor(spaces, config.hidden, config.init_log_std)
     normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
     load_weights(policy_modules(actor, normalizer), record["state_dict"], path)
+    if not ((normalizer.var >= 0).all() and normalizer.count > 0):
+        raise OneshotError(f"{path}: the observation normaliser's statistics are impossible")
     return ActorPolicy(spaces, actor, normalizer, record["provenance"])
 
 
