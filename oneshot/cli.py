@@ -1,20 +1,23 @@
 """The command line: ``python -m oneshot SUBCOMMAND ...``.
 
 Every subcommand takes ``--json`` and then prints one JSON object as the last
-line of stdout.  A bad argument or input file exits with status 2 and one line
-on stderr, never a traceback; long work shows a progress bar on stderr.
+line of stdout.  Every failure that input or the machine can cause (a bad
+argument or file, an unwritable or full output, a folder another run holds,
+an environment that cannot be built) exits with status 2 and one line on
+stderr, never a traceback; long work shows a progress bar on stderr.  Output
+folders are checked, and claimed, before any work starts.
 """
 
 import argparse
-import json
 import shlex
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from oneshot.errors import OneshotError
-from oneshot.files import write_json
+from oneshot.files import check_replaceable, claim_folder, json_text, writable_folder, write_json
 
 if TYPE_CHECKING:  # the subcommands import what they need when they run, to start fast
     from oneshot.demos import Demonstration
@@ -27,14 +30,27 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
-    return value
+MAX_SEEDS = 1_000
+"""Seeds trained as one batch: each holds two small networks and their Adam state."""
+MAX_SAMPLES = 10**11
+"""Iterations per seed: some days of training at today's speed."""
+MAX_STEPS = 10**9
+"""Environment steps of one TRPO or GAIL run."""
+
+
+def _count(maximum: int) -> Callable[[str], int]:
+    """An argparse type: an integer from 1 to ``maximum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not 1 <= value <= maximum:
+            raise argparse.ArgumentTypeError(f"{value} is outside 1..{maximum:,}")
+        return value
+
+    return parse
 
 
 def _seed(text: str) -> int:
@@ -51,14 +67,14 @@ def _seed(text: str) -> int:
 
 
 def _add_evaluate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.evaluate import EPISODES, EVALUATION_SEED
+    from oneshot.evaluate import EPISODES, EVALUATION_SEED, MAX_EPISODES
 
     parser.add_argument("--env", required=True, help="gymnasium environment id, e.g. CartPole-v1")
     parser.add_argument(
         "--policy", required=True, help="'random', 'expert' (the shipped expert) or a policy file"
     )
     parser.add_argument(
-        "--episodes", type=_positive_int, default=EPISODES, help="default: %(default)s"
+        "--episodes", type=_count(MAX_EPISODES), default=EPISODES, help="default: %(default)s"
     )
     parser.add_argument(
         "--seed", type=_seed, default=EVALUATION_SEED,
@@ -84,7 +100,7 @@ def _add_expert(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", required=True, help="gymnasium environment id")
     parser.add_argument("--seed", type=_seed, required=True, help="training seed")
     parser.add_argument(
-        "--steps", type=_positive_int, help="environment steps (default: the tuned budget)"
+        "--steps", type=_count(MAX_STEPS), help="environment steps (default: the tuned budget)"
     )
     parser.add_argument("--out", type=Path, required=True,
                         help="folder for expert.pt, curve.json and summary.json")
@@ -95,7 +111,6 @@ def _run_expert(args: argparse.Namespace) -> dict:
     from oneshot import trpo
     from oneshot.evaluate import evaluate
 
-    _check_output_dir(args.out, "expert.pt", args.overwrite)
     budget = {"total_steps": args.steps} if args.steps else {}
     config = trpo.default_config(args.env, seed=args.seed, **budget)
     result = trpo.train(config, progress=True)
@@ -129,8 +144,8 @@ def _run_demo(args: argparse.Namespace) -> dict:
     from oneshot import shipped, trpo
     from oneshot.demos import record_demonstration
 
-    if args.out.is_dir():
-        raise OneshotError(f"--out {args.out} is a folder; give a .npz file name")
+    check_replaceable(args.out)
+    writable_folder(args.out.parent)
     path = args.expert or str(shipped.expert_dir(args.env).relative_to(shipped.DATA.parent.parent)
                               / "expert.pt")
     expert = trpo.load_expert(
@@ -158,11 +173,11 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
     parser.add_argument("--method", choices=["gan", "bc"], default="gan",
                         help="the paper's GAN or behavioural cloning (default: %(default)s)")
-    parser.add_argument("--window", type=_positive_int, help="window length m "
+    parser.add_argument("--window", type=_count(10**6), help="window length m "
                         f"(default: {defaults.window})")
-    parser.add_argument("--samples", type=_positive_int,
+    parser.add_argument("--samples", type=_count(MAX_SAMPLES),
                         help=f"iterations per seed (default: {defaults.samples:.0e})")
-    parser.add_argument("--seeds", type=_positive_int, default=1,
+    parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
                         help="train K seeds, SEED .. SEED+K-1, as one batched computation "
                         "(default: 1)")
     parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
@@ -186,7 +201,8 @@ def _run_imitate(args: argparse.Namespace) -> dict:
 
     from oneshot import methods
 
-    _check_output_dir(args.out, "summary.json", args.overwrite)
+    if args.seed + args.seeds > 2**32:
+        raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
     demo_path, demo = _demonstration(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -217,7 +233,7 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
     parser.add_argument("--mirror", action="store_true",
                         help="add the demonstration's mirror image")
-    parser.add_argument("--steps", type=_positive_int,
+    parser.add_argument("--steps", type=_count(MAX_STEPS),
                         help="environment steps (default: the tuned budget)")
     parser.add_argument("--seed", type=_seed, required=True, help="training seed")
     parser.add_argument("--out", type=Path, required=True,
@@ -230,7 +246,6 @@ def _run_gail(args: argparse.Namespace) -> dict:
     from oneshot.evaluate import evaluate
     from oneshot.symmetry import augment, mirror
 
-    _check_output_dir(args.out, "policy.pt", args.overwrite)
     demo_path, demo = _demonstration(args)
     demos = augment([demo], mirror(args.env)) if args.mirror else [demo]
     budget = {"total_steps": args.steps} if args.steps else {}
@@ -274,9 +289,8 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
     from oneshot import reproduce
 
     budget = reproduce.QUICK if args.quick else reproduce.FULL
-    out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
-    if out.exists() and not out.is_dir():
-        raise OneshotError(f"--out {out} exists and is not a folder")
+    out = writable_folder(args.out or Path("reproduction-quick" if args.quick
+                                             else "reproduction"))
     envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
     results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
                             progress=True)
@@ -299,7 +313,7 @@ def _add_study(parser: argparse.ArgumentParser) -> None:
                         help="folder of per-variant results; an unfinished study resumes")
     parser.add_argument("--env", action="append", choices=list(VARIANTS),
                         help="environment to study (repeatable; default: all)")
-    parser.add_argument("--seeds", type=_positive_int, default=5,
+    parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=5,
                         help="training seeds per variant (default: %(default)s)")
     parser.add_argument("--part", choices=["defaults", "ablations"], default="defaults",
                         help="chapter 4's study of the defaults, or chapter 6's ablations "
@@ -309,6 +323,7 @@ def _add_study(parser: argparse.ArgumentParser) -> None:
 def _run_study(args: argparse.Namespace) -> dict:
     from oneshot.study import VARIANTS, run_study
 
+    writable_folder(args.out)
     rows = run_study(args.out, args.env or list(VARIANTS), seeds=args.seeds, part=args.part,
                      progress=True)
     for env_id, env_rows in rows.items():
@@ -335,10 +350,30 @@ def _run_execute(args: argparse.Namespace) -> dict:
     for notebook in args.notebooks:
         command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
                    "--inplace", "--ExecutePreprocessor.timeout=900", str(notebook)]
-        if subprocess.run(command).returncode != 0:
-            raise OneshotError(f"{notebook} failed to execute; its file is unchanged")
+        run = subprocess.run(command, capture_output=True, text=True,
+                             preexec_fn=_die_with_parent)
+        if run.returncode != 0:
+            raise OneshotError(f"{notebook} failed to execute ({_last_error(run.stderr)}); "
+                               "its file is unchanged")
         print(f"executed {notebook}")
     return {"executed": [str(n) for n in args.notebooks]}
+
+
+def _die_with_parent() -> None:
+    """In a child process: ask Linux to end it when the parent dies, even by SIGKILL."""
+    import contextlib
+    import ctypes
+    import signal
+
+    with contextlib.suppress(OSError, AttributeError):  # not Linux: it may outlive its parent
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # 1 is PR_SET_PDEATHSIG
+
+
+def _last_error(stderr: str) -> str:
+    """nbconvert's traceback reduced to its last line: the exception and its message."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()
+             and "WARNING" not in line]
+    return lines[-1] if lines else "no error message"
 
 
 # --- bench --------------------------------------------------------------------
@@ -346,9 +381,9 @@ def _run_execute(args: argparse.Namespace) -> dict:
 
 def _add_bench(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("which", choices=["trpo", "gan"], help="what to measure")
-    parser.add_argument("--repeats", type=_positive_int, default=3,
+    parser.add_argument("--repeats", type=_count(100), default=3,
                         help="runs per environment; the median is reported (default: %(default)s)")
-    parser.add_argument("--samples", type=_positive_int, default=10_000_000,
+    parser.add_argument("--samples", type=_count(MAX_SAMPLES), default=10_000_000,
                         help="gan: iterations per seed (default: %(default)s)")
 
 
@@ -377,11 +412,19 @@ def _run_bench(args: argparse.Namespace) -> dict:
     return report
 
 
-def _check_output_dir(folder: Path, marker: str, overwrite: bool) -> None:
-    if folder.exists() and not folder.is_dir():
-        raise OneshotError(f"--out {folder} exists and is not a folder")
-    if (folder / marker).exists() and not overwrite:
-        raise OneshotError(f"{folder / marker} exists; pass --overwrite to replace it")
+@contextmanager
+def _output_folder(folder: Path, marker: str, overwrite: bool) -> Iterator[None]:
+    """--out checked and claimed before the work: writable, not held by another run, and
+    without a finished ``marker`` unless --overwrite."""
+    with claim_folder(folder):
+        if (folder / marker).exists() and not overwrite:
+            raise OneshotError(f"{folder / marker} exists; pass --overwrite to replace it")
+        yield
+
+
+OUTPUT_MARKERS = {"expert": "expert.pt", "imitate": "summary.json", "gail": "policy.pt"}
+"""The subcommands that write one run into --out, and the file that says it finished."""
+RESUMABLE = ("reproduce", "study")
 
 
 # --- the table of subcommands -------------------------------------------------
@@ -425,13 +468,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.command_line = "python -m oneshot " + shlex.join(argv)
     try:
-        summary = args.run(args)
+        if args.command in OUTPUT_MARKERS:
+            with _output_folder(args.out, OUTPUT_MARKERS[args.command], args.overwrite):
+                summary = args.run(args)
+        else:
+            summary = args.run(args)
     except OneshotError as error:
-        print(f"oneshot {args.command}: error: {error}", file=sys.stderr)
-        return 2
+        return _fail(args.command, str(error))
+    except OSError as error:  # unwritable, read-only or full: the machine, not a bug
+        where = f"{error.filename}: " if error.filename else ""
+        return _fail(args.command, f"{where}{error.strerror or error}")
+    except MemoryError:
+        return _fail(args.command, "out of memory; ask for fewer seeds, episodes or samples")
     except KeyboardInterrupt:
-        print(f"oneshot {args.command}: interrupted", file=sys.stderr)
+        again = ("run the same command again to resume" if args.command in RESUMABLE
+                 else "finished files are complete, nothing is half-written")
+        print(f"oneshot {args.command}: interrupted; {again}", file=sys.stderr)
         return 130
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     return 0
+
+
+def _fail(command: str, message: str) -> int:
+    print(f"oneshot {command}: error: {message.strip().splitlines()[0]}", file=sys.stderr)
+    return 2

@@ -14,6 +14,7 @@ anything uses them, and says in one sentence what is wrong.
 
 import json
 import zipfile
+import zlib
 from collections.abc import Container, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -77,10 +78,15 @@ class Demonstration:
     def load(cls, path: str | Path, env_id: str | None = None) -> "Demonstration":
         """Read and validate a demonstration; if ``env_id`` is given it must match."""
         path = Path(path)
+        if path.is_dir():
+            raise OneshotError(f"demonstration {path} is a folder, not a .npz file")
         if not path.is_file():
             raise OneshotError(f"demonstration file {path} does not exist")
         try:
-            with np.load(path, allow_pickle=False) as archive:
+            archive = np.load(path, allow_pickle=False)
+            if not isinstance(archive, np.lib.npyio.NpzFile):
+                raise OneshotError(f"{path}: a single array, not a demonstration archive")
+            with archive:
                 keys = set(archive.files)
                 if missing := sorted(_KEYS - keys):
                     raise OneshotError(f"{path}: not a demonstration, missing key {missing[0]!r}")
@@ -89,11 +95,16 @@ class Demonstration:
                 arrays = {key: archive[key] for key in _KEYS}
         except OneshotError:
             raise
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:
             raise OneshotError(f"{path}: unreadable demonstration file ({error})") from None
         for key in ("format_version", "env_id", "seed", "provenance"):
             if arrays[key].shape != ():
                 raise OneshotError(f"{path}: {key!r} must be a single value")
+        for key, kind in (("format_version", "i"), ("seed", "i"), ("env_id", "U"),
+                          ("provenance", "U")):
+            if arrays[key].dtype.kind != kind:
+                wanted = "an integer" if kind == "i" else "a string"
+                raise OneshotError(f"{path}: {key!r} must be {wanted}, got {arrays[key].dtype}")
         if int(arrays["format_version"]) != FORMAT_VERSION:
             raise OneshotError(f"{path}: format version {arrays['format_version']} is unknown")
         stored_env = str(arrays["env_id"])
@@ -117,6 +128,11 @@ class Demonstration:
 
 
 def _validate(demo: Demonstration, spaces: EnvSpaces) -> None:
+    if type(demo.seed) is not int or not 0 <= demo.seed < 2**32:
+        raise OneshotError(f"seed must be an integer in 0..2**32-1, got {demo.seed!r}")
+    if not isinstance(demo.provenance, dict):
+        raise OneshotError(
+            f"provenance must be a JSON object, got {type(demo.provenance).__name__}")
     obs, act, rew = demo.observations, demo.actions, demo.rewards
     arrays = {"observations": obs, "actions": act, "rewards": rew}
     for name, array in arrays.items():

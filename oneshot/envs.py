@@ -51,8 +51,12 @@ def _make(env_id: str, **kwargs) -> gym.Env:
         raise OneshotError(f"environment id must be a non-empty string, got {env_id!r}")
     try:
         return gym.make(env_id, **kwargs)
-    except gym.error.Error as error:
-        raise OneshotError(f"cannot make environment {env_id!r}: {error}") from None
+    except (gym.error.Error, ImportError, AttributeError) as error:
+        # a registered id whose entry point needs a package that is not installed
+        # (jax, shimmy), or a "module:Env" id whose module or class does not exist
+        first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        raise OneshotError(f"cannot make environment {env_id!r}: "
+                           f"{first_line or type(error).__name__}") from None
 
 
 def _describe(space: gym.Space) -> str:

@@ -20,6 +20,8 @@ EPISODES = 100
 """The paper's number of evaluation episodes."""
 EVALUATION_SEED = 1_000_000
 """First episode seed of every evaluation, far from the seeds used for training."""
+MAX_EPISODES = 1_000_000
+"""More episodes than any table needs; beyond it a typo would run for days."""
 _MAX_PARALLEL = 100
 
 
@@ -68,6 +70,10 @@ def evaluate(
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise OneshotError(f"number of episodes must be a positive integer, got {episodes!r}")
+    if episodes > MAX_EPISODES:
+        raise OneshotError(f"{episodes} episodes is more than the {MAX_EPISODES:,} allowed")
+    if seed + episodes > 2**32:
+        raise OneshotError(f"episode seeds {seed}..{seed + episodes - 1} pass 2**32 - 1")
     returns = np.zeros(episodes)
     lengths = np.zeros(episodes, dtype=np.int64)
     bar = tqdm(total=episodes, desc=f"evaluate {env_id}", unit="episode", disable=not progress)
@@ -78,7 +84,10 @@ def evaluate(
         running = np.ones(count, dtype=bool)
         wave = slice(start, start + count)
         while running.any():
-            obs, reward, terminated, truncated, _ = envs.step(policy(obs))
+            actions = np.asarray(policy(obs))
+            if actions.dtype.kind == "f" and not np.isfinite(actions).all():
+                raise OneshotError("the policy returned NaN or infinite actions")
+            obs, reward, terminated, truncated, _ = envs.step(actions)
             returns[wave][running] += reward[running]
             lengths[wave][running] += 1
             finished = running & (terminated | truncated)

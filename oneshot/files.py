@@ -1,11 +1,17 @@
-"""Writing files so that an interrupted job never leaves half a file behind.
+"""Writing files so that an interrupted job never leaves half a file behind, and two never mix.
 
 Every result, checkpoint and demonstration is first written to a temporary
-file beside its destination and then renamed over it; a rename within one
-directory is atomic, so a reader sees either the old file or the new one.
+file beside its destination, flushed to disk, and then renamed over it; a
+rename within one directory is atomic, so a reader sees either the old file
+or the new one.  A destination that exists and is not a regular file (a
+symlink, a device, a folder) is never replaced.  A folder that a run writes
+into is claimed first with :func:`claim_folder`, so a second run into it
+stops at once instead of mixing its results in.
 """
 
+import fcntl
 import json
+import math
 import os
 import tempfile
 from collections.abc import Iterator
@@ -13,23 +19,129 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from oneshot.errors import OneshotError
+
+LOCK_NAME = ".oneshot.lock"
+
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path; on success it replaces ``path`` in one rename."""
+    """Yield a temporary path; on success it replaces ``path`` in one rename.
+
+    The file gets the usual mode for the umask (0644 under 0022), as a
+    plain ``open`` would give it.
+    """
     path = Path(path)
+    check_replaceable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
         yield Path(tmp)
+        with open(tmp, "rb+") as written:
+            os.fsync(written.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        check_replaceable(path)  # nothing may have taken its place while we wrote
         os.replace(tmp, path)
+        _fsync_folder(path.parent)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
 
 
+def check_replaceable(path: str | os.PathLike) -> None:
+    """A clear error if ``path`` exists and is not a regular file, which no output replaces."""
+    path = Path(path)
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        kind = "a symlink" if path.is_symlink() else "a folder" if path.is_dir() else "not a file"
+        raise OneshotError(f"{path} is {kind}; refusing to replace it")
+
+
+def _fsync_folder(folder: Path) -> None:
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
 def write_json(path: str | os.PathLike, data: Any) -> None:
-    """Write ``data`` as indented JSON, atomically."""
+    """Write ``data`` as indented JSON, atomically (see :func:`json_text`)."""
+    text = json_text(data, indent=2) + "\n"
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+        tmp.write_text(text)
+
+
+def json_text(data: Any, indent: int | None = None) -> str:
+    """``data`` as strict JSON: a NaN or infinite number, which JSON cannot hold, becomes null."""
+    return json.dumps(_finite(data), indent=indent, allow_nan=False)
+
+
+def _finite(data: Any) -> Any:
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    if isinstance(data, dict):
+        return {key: _finite(value) for key, value in data.items()}
+    if isinstance(data, list | tuple):
+        return [_finite(value) for value in data]
+    return data
+
+
+def writable_folder(folder: str | os.PathLike) -> Path:
+    """``folder``, created if need be, once a file has been written in it and removed.
+
+    Called before any long work, so that a bad ``--out`` fails in a second,
+    not after the training.  A symlink to a folder is followed.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OneshotError(f"{folder} exists and is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".oneshot-probe."):
+            pass
+    except OSError as error:
+        raise OneshotError(f"cannot write into {folder}: {error.strerror or error}") from None
+    return folder
+
+
+@contextmanager
+def claim_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """Hold ``folder`` for this process: a second claim, by any process, is refused at once.
+
+    The claim is an advisory ``flock`` on ``folder/.oneshot.lock``, which
+    records the holder's pid and is removed when the claim ends.  The kernel
+    drops the lock when the holder exits, however it exits, so a killed run
+    leaves at most a stale file, which blocks nobody.
+    """
+    folder = writable_folder(folder)
+    lock = folder / LOCK_NAME
+    while True:
+        descriptor = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(descriptor, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(descriptor)
+            raise OneshotError(f"{folder} is in use by another oneshot run (pid {holder}); "
+                               "wait for it to finish or use another folder") from None
+        # the holder before us may have removed the file between our open and our lock
+        if _same_file(descriptor, lock):
+            break
+        os.close(descriptor)
+    try:
+        os.ftruncate(descriptor, 0)
+        os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
+        yield folder
+    finally:
+        lock.unlink(missing_ok=True)  # while still locked, so no one else's file goes
+        os.close(descriptor)  # closing the descriptor releases the flock
+
+
+def _same_file(descriptor: int, path: Path) -> bool:
+    try:
+        return os.stat(path).st_ino == os.fstat(descriptor).st_ino
+    except FileNotFoundError:
+        return False

@@ -30,7 +30,7 @@ from oneshot import gail, gan, methods, paper, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate, return_statistics
-from oneshot.files import atomic_path, write_json
+from oneshot.files import atomic_path, claim_folder, write_json
 from oneshot.policies import Policy
 from oneshot.provenance import run_record
 
@@ -59,20 +59,32 @@ class Budget:
     """Environment steps of one timed TRPO run, extrapolated to 10^7."""
     gail_steps: int | None
     """Environment steps of each GAIL run; None: ``gail.default_config``'s, per environment."""
+    expert_steps: int | None
+    """Environment steps of a retrained expert (``retrain_expert``); None: the tuned budget."""
     quick: bool
 
 
 FULL = Budget(samples=10_000_000, seeds=5, episodes=100, timing_runs=3,
               gan_timing_samples=10_000_000, trpo_timing_steps=200_000, gail_steps=None,
-              quick=False)
+              expert_steps=None, quick=False)
 QUICK = Budget(samples=200_000, seeds=2, episodes=20, timing_runs=2,
                gan_timing_samples=200_000, trpo_timing_steps=4_096, gail_steps=8_192,
-               quick=True)
+               expert_steps=16_384, quick=True)
 
 
 def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
         retrain_expert: bool = False, command: str = "", progress: bool = False) -> dict:
-    """Run (or resume) the protocol into ``out``; returns the results (see :func:`summarise`)."""
+    """Run (or resume) the protocol into ``out``; returns the results (see :func:`summarise`).
+
+    ``out`` is claimed for the whole run (``oneshot.files.claim_folder``): a
+    second run into it, with any arguments, is refused while this one lives.
+    """
+    with claim_folder(out):
+        return _run(out, budget, envs, retrain_expert, command, progress)
+
+
+def _run(out: Path, budget: Budget, envs: tuple[str, ...], retrain_expert: bool, command: str,
+         progress: bool) -> dict:
     arguments = {"budget": asdict(budget), "envs": list(envs), "retrain_expert": retrain_expert}
     _claim(out, arguments)
     # as every unit's training sets it (oneshot.envs.seed_everything), so that the
@@ -125,7 +137,8 @@ def _env_plan(out: Path, units: Path, env_id: str, budget: Budget, retrain: bool
 
     plan = []
     if retrain:
-        plan.append((f"{env_id}-expert", lambda: _retrain(env_id, out, expert_file, progress)))
+        plan.append((f"{env_id}-expert",
+                     lambda: _retrain(env_id, out, expert_file, budget, progress)))
     plan.append((f"{env_id}-trpo-eval-seed0",
                  lambda: _evaluation(env_id, expert(), budget, progress)))
     for method in METHODS[1:]:
@@ -157,8 +170,9 @@ def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
     return methods.load_policy(str(_policy_file(out, env_id, method, seed)), env_id)
 
 
-def _retrain(env_id: str, out: Path, expert_file: Path, progress: bool) -> dict:
-    result = trpo.train(trpo.default_config(env_id, seed=0), progress=progress)
+def _retrain(env_id: str, out: Path, expert_file: Path, budget: Budget, progress: bool) -> dict:
+    steps = {} if budget.expert_steps is None else {"total_steps": budget.expert_steps}
+    result = trpo.train(trpo.default_config(env_id, seed=0, **steps), progress=progress)
     trpo.save_expert(result, expert_file, {"command": "reproduce --retrain-expert"})
     shipped_demo = Demonstration.load(shipped.demo_path(env_id), env_id)
     demo = record_demonstration(env_id, result.policy(), shipped_demo.seed,

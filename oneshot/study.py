@@ -27,7 +27,7 @@ from oneshot import methods, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
-from oneshot.files import write_json
+from oneshot.files import claim_folder, write_json
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
@@ -234,7 +234,16 @@ def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = Fals
 
 def run_study(out: Path, env_ids: list[str], seeds: int = 5, part: str = "defaults",
               progress: bool = False) -> dict:
-    """Every variant of ``part`` for ``env_ids``, resumable; returns {env: [row, ...]}."""
+    """Every variant of ``part`` for ``env_ids``, resumable; returns {env: [row, ...]}.
+
+    ``out`` is claimed for the whole study, as ``reproduce.run`` claims its folder.
+    """
+    with claim_folder(out):
+        return _run_study(out, env_ids, seeds, part, progress)
+
+
+def _run_study(out: Path, env_ids: list[str], seeds: int, part: str, progress: bool
+               ) -> dict[str, list[dict]]:
     rows: dict[str, list[dict]] = {}
     todo = [(env_id, v) for env_id in env_ids for v in PARTS[part](env_id)]
     for env_id, variant in tqdm(todo, desc="study", disable=not progress):

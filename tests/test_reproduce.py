@@ -11,7 +11,7 @@ from oneshot.evaluate import return_statistics
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,
-                        quick=True)
+                        expert_steps=2_048, quick=True)
 
 
 def test_the_pipeline_runs_end_to_end_and_writes_the_documented_schema(tmp_path):
