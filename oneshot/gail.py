@@ -40,6 +40,7 @@ Chapter 6 reports what these settings score, from the committed reproduction
 """
 
 from dataclasses import asdict, dataclass, fields, replace
+from functools import partial
 from pathlib import Path
 
 import torch
@@ -48,8 +49,8 @@ from torch import nn
 
 from oneshot import paper, trpo
 from oneshot.checkpoints import positive_sizes, read_checkpoint, save_checkpoint, without_retired
-from oneshot.envs import EnvSpaces, env_spaces, seed_everything
-from oneshot.errors import OneshotError
+from oneshot.envs import EnvSpaces, env_spaces
+from oneshot.errors import OneshotError, check_setting_types
 from oneshot.imitation import (
     Demonstrations,
     check_demonstrations,
@@ -86,6 +87,7 @@ class GAILConfig:
     env_id, total_steps and seed are always this config's."""
 
     def __post_init__(self) -> None:
+        check_setting_types(self)
         if self.reward not in REWARDS:
             raise OneshotError(f"GAIL reward {self.reward!r} is not one of {REWARDS}")
         checks = {
@@ -193,10 +195,12 @@ def update_discriminator(discriminator: Discriminator, optimizer: torch.optim.Op
 class AdversarialReward:
     """TRPO's reward in GAIL: after each rollout, D's update, then eq. 6.2 (or 6.3) read off D.
 
-    It is the ``reward`` of ``trpo.train``, which is all GAIL adds to TRPO.
+    It is the learned reward of ``trpo.train``, which is all GAIL adds to TRPO.
+    ``trpo.train`` makes it once the policy is drawn; D's minibatches then
+    come from that run's random number generator ``rng``.
     """
 
-    def __init__(self, config: GAILConfig, demos: Demonstrations):
+    def __init__(self, config: GAILConfig, demos: Demonstrations, rng: torch.Generator):
         spaces = env_spaces(config.env_id)
         self.config = config
         self.discriminator = Discriminator(spaces, config.discriminator_hidden)
@@ -206,7 +210,7 @@ class AdversarialReward:
         self.discriminator.state_mean.copy_(data.state_mean)
         self.discriminator.state_std.copy_(data.state_std)
         self.expert = torch.cat([data.states, data.expert_actions], -1)
-        self.rng = torch.Generator().manual_seed(config.seed)
+        self.rng = rng
 
     def __call__(self, rollout: trpo.Rollout) -> tuple[torch.Tensor, dict]:
         pairs = rollout.rewards.numel()
@@ -246,14 +250,13 @@ class GAILResult:
 def train(config: GAILConfig, demos: Demonstrations, progress: bool = False) -> GAILResult:
     """Imitate ``demos`` (one demonstration, or several) by GAIL; deterministic per seed.
 
-    D is drawn from the seed first; then ``trpo.train`` draws the policy as
-    it draws an expert's, and learns from :class:`AdversarialReward`.
+    ``trpo.train`` draws the policy as it draws an expert's, then D
+    (:class:`AdversarialReward`), and learns from D's reward.
     """
     check_demonstrations(demos, config.env_id)
-    seed_everything(config.seed)
-    learned = AdversarialReward(config, demos)
-    agent = trpo.train(config.policy, progress=progress, reward=learned)
-    return GAILResult(config, agent, learned.discriminator)
+    agent = trpo.train(config.policy, progress=progress,
+                       reward=partial(AdversarialReward, config, demos))
+    return GAILResult(config, agent, agent.learned_reward.discriminator)
 
 
 # --- saving the policy -------------------------------------------------------------

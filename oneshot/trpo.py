@@ -39,7 +39,7 @@ from oneshot.checkpoints import (
     without_retired,
 )
 from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, check_setting_types
 from oneshot.nets import mlp
 
 # --- hyperparameters -----------------------------------------------------------
@@ -85,6 +85,7 @@ class TRPOConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        check_setting_types(self)
         checks = {
             "total_steps": self.total_steps >= 1, "num_envs": self.num_envs >= 1,
             "rollout_steps": self.rollout_steps >= 1, "gamma": 0 < self.gamma <= 1,
@@ -449,13 +450,17 @@ class TRPOResult:
     episodes finished, TRPO's KL, acceptance and value loss, and a learned reward's record."""
     steps: int
     seconds: float
+    learned_reward: "LearnedReward | None" = None
+    """The reward the policy learned from, if not the environment's (GAIL's D)."""
 
     def policy(self) -> "ActorPolicy":
         return ActorPolicy(env_spaces(self.config.env_id), self.actor, self.normalizer)
 
 
 class ActorPolicy:
-    """The deterministic expert as a batched numpy policy (see oneshot.policies).
+    """TRPO's actor, deterministic, as a batched numpy policy (see oneshot.policies).
+
+    The expert is one (chapter 2), and so is GAIL's imitator (chapter 6).
 
     A ``Box`` action is the Gaussian's mean clipped to the bounds, i.e. the
     torque the environment actually applies, so a recorded demonstration
@@ -526,12 +531,14 @@ with a record of how they were made for the learning curve (GAIL's D, chapter 6)
 
 
 def train(config: TRPOConfig, progress: bool = False,
-          reward: LearnedReward | None = None) -> TRPOResult:
+          reward: Callable[[torch.Generator], LearnedReward] | None = None) -> TRPOResult:
     """Train a TRPO policy on ``config.env_id`` from scratch; deterministic per seed.
 
-    With ``reward`` the policy learns from the rewards it returns and never
-    from the environment's, which are only summed into the curve's true
-    returns; without it, this is chapter 2's expert.
+    Without ``reward`` this is chapter 2's expert.  With it, ``reward(rng)``
+    makes the learned reward once the policy and the critic are drawn, and
+    shares the run's random number generator; the policy then learns from
+    the rewards it returns and never from the environment's, which are only
+    summed into the curve's true returns.
     """
     spaces = env_spaces(config.env_id)
     seed_everything(config.seed)
@@ -540,6 +547,7 @@ def train(config: TRPOConfig, progress: bool = False,
     critic = mlp([spaces.obs_dim, *config.hidden, 1])
     optimizer = torch.optim.Adam(critic.parameters(), lr=config.value_lr)
     normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
+    learned_reward = reward(rng) if reward is not None else None
 
     envs = make_vector_env(config.env_id, config.num_envs)
     obs, _ = envs.reset(seed=[config.seed * 1000 + i for i in range(config.num_envs)])
@@ -548,7 +556,8 @@ def train(config: TRPOConfig, progress: bool = False,
     batch_size = config.num_envs * config.rollout_steps
     updates = -(-config.total_steps // batch_size)
     curve, steps, start = [], 0, time.perf_counter()
-    bar = tqdm(total=updates * batch_size, desc=f"TRPO {config.env_id}", unit="step",
+    name = "TRPO" if reward is None else "TRPO on a learned reward"
+    bar = tqdm(total=updates * batch_size, desc=f"{name} {config.env_id}", unit="step",
                disable=not progress)
     for _ in range(updates):
         rollout, obs = collect_rollout(envs, obs, actor, normalizer, config.rollout_steps, spaces,
@@ -556,8 +565,8 @@ def train(config: TRPOConfig, progress: bool = False,
         steps += batch_size
         normalizer.update(rollout.raw_observations)
         learned = {}
-        if reward is not None:
-            rewards, learned = reward(rollout)
+        if learned_reward is not None:
+            rewards, learned = learned_reward(rollout)
             rollout = replace(rollout, rewards=rewards)
         stats = improve(actor, critic, optimizer, rollout, config, rng)
         episodes = rollout.episode_returns
@@ -573,7 +582,8 @@ def train(config: TRPOConfig, progress: bool = False,
             bar.set_postfix(mean_return=f"{np.mean(episodes):.1f}", refresh=False)
     bar.close()
     envs.close()
-    return TRPOResult(config, actor, normalizer, curve, steps, time.perf_counter() - start)
+    return TRPOResult(config, actor, normalizer, curve, steps, time.perf_counter() - start,
+                      learned_reward)
 
 
 def normalize(x: torch.Tensor) -> torch.Tensor:

@@ -238,7 +238,8 @@ def test_a_learned_reward_replaces_the_environments(monkeypatch):
 
     monkeypatch.setattr(trpo, "gae", gae_spy)
     config = trpo.default_config("CartPole-v1", total_steps=2048)
-    result = trpo.train(config, reward=minus_two)
+    result = trpo.train(config, reward=lambda rng: minus_two)
     assert len(seen) == 1 and torch.equal(seen[0], torch.full((256, 8), -2.0))
     assert result.curve[0]["paid"] == -2.0
     assert result.curve[0]["mean_return"] > 0, "the curve still reports the true return"
+    assert result.learned_reward is minus_two
