@@ -15,7 +15,7 @@ As for the GAN, :func:`train_plain` is one seed written plainly and
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import torch
 from tqdm.auto import tqdm
@@ -33,6 +33,7 @@ from oneshot.imitation import (
     export_policy,
     initial_generator,
     prepare,
+    with_settings,
 )
 
 
@@ -44,7 +45,7 @@ class BCConfig(ImitationConfig):
 def default_config(env_id: str, **overrides) -> BCConfig:
     """The GAN study's shared defaults for ``env_id``, with ``overrides`` applied."""
     env_spaces(env_id)
-    return replace(BCConfig(env_id), **overrides)
+    return with_settings(BCConfig(env_id), overrides)
 
 
 @dataclass

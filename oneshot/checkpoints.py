@@ -90,13 +90,26 @@ def read_checkpoint(
         raise OneshotError(f"{path}: a {record['kind']!r} checkpoint, expected {kind!r}")
     if env_id is not None and record["env_id"] != env_id:
         raise OneshotError(f"{path}: checkpoint is for {record['env_id']}, not {env_id}")
-    if not isinstance(record["config"], dict) or not isinstance(record["provenance"], dict):
-        raise OneshotError(f"{path}: config and provenance must be dictionaries")
+    for name in ("config", "provenance"):
+        if not isinstance(record[name], dict) or not _plain(record[name]):
+            raise OneshotError(f"{path}: {name} must be a dictionary of plain values "
+                               "(strings, numbers, lists, dictionaries under string keys)")
     _check_weights(record["state_dict"], path)
     if weights_digest(record["state_dict"]) != record["weights_sha256"]:
         raise OneshotError(f"{path}: the weights do not match their recorded SHA-256 "
                            "(the file is corrupted)")
     return record
+
+
+def _plain(value: Any) -> bool:
+    """Whether ``value`` is what JSON can hold: settings and provenance are printed and saved."""
+    if value is None or isinstance(value, bool | int | float | str):
+        return True
+    if isinstance(value, list | tuple):
+        return all(_plain(item) for item in value)
+    if isinstance(value, dict):
+        return all(isinstance(key, str) and _plain(item) for key, item in value.items())
+    return False
 
 
 def _check_weights(state: Any, path: Path) -> None:
@@ -105,6 +118,8 @@ def _check_weights(state: Any, path: Path) -> None:
     for name, tensor in state.items():
         if not isinstance(name, str) or not isinstance(tensor, torch.Tensor):
             raise OneshotError(f"{path}: state_dict is not a dictionary of tensors under names")
+        if tensor.layout != torch.strided or tensor.device.type != "cpu":
+            raise OneshotError(f"{path}: weight {name!r} is not a dense tensor in memory")
         if not tensor.is_floating_point() or tensor.is_complex():
             raise OneshotError(f"{path}: weight {name!r} is {tensor.dtype}, not real floats")
         if not torch.isfinite(tensor).all():
@@ -128,11 +143,17 @@ def load_weights(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
     module.load_state_dict(state)
 
 
+MAX_LAYER = 4096
+"""Units in a hidden layer: far above the book's 32 and 64, far below a network that
+would not fit in memory, which a crafted setting could otherwise ask for."""
+
+
 def positive_sizes(sizes: Any, path: str | Path, name: str = "hidden") -> tuple[int, ...]:
-    """Layer sizes from a checkpoint's settings, refused unless a list of positive integers."""
+    """Layer sizes from a checkpoint's settings: a list of integers from 1 to MAX_LAYER."""
     if (not isinstance(sizes, list | tuple) or not sizes
-            or not all(type(size) is int and size >= 1 for size in sizes)):
-        raise OneshotError(f"{path}: {name} must be a list of positive integers, got {sizes!r}")
+            or not all(type(size) is int and 1 <= size <= MAX_LAYER for size in sizes)):
+        raise OneshotError(f"{path}: {name} must be a list of integers from 1 to {MAX_LAYER}, "
+                           f"got {sizes!r}")
     return tuple(sizes)
 
 

@@ -413,17 +413,24 @@ def _run_bench(args: argparse.Namespace) -> dict:
 
 
 @contextmanager
-def _output_folder(folder: Path, marker: str, overwrite: bool) -> Iterator[None]:
-    """--out checked and claimed before the work: writable, not held by another run, and
-    without a finished ``marker`` unless --overwrite."""
+def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterator[None]:
+    """--out checked and claimed before the work: writable, not held by another run, without
+    the run's last output (it finished) unless --overwrite, and with every output replaceable."""
     with claim_folder(folder):
-        if (folder / marker).exists() and not overwrite:
-            raise OneshotError(f"{folder / marker} exists; pass --overwrite to replace it")
+        if (folder / outputs[-1]).exists() and not overwrite:
+            raise OneshotError(f"{folder / outputs[-1]} exists; pass --overwrite to replace it")
+        for name in outputs:
+            check_replaceable(folder / name)
         yield
 
 
-OUTPUT_MARKERS = {"expert": "expert.pt", "imitate": "summary.json", "gail": "policy.pt"}
-"""The subcommands that write one run into --out, and the file that says it finished."""
+def _outputs(args: argparse.Namespace) -> list[str]:
+    """The files a one-run subcommand writes into --out, the one written last at the end."""
+    if args.command == "imitate":
+        seeds = range(args.seed, args.seed + args.seeds)
+        return [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
+    return [{"expert": "expert.pt", "gail": "policy.pt"}[args.command], "curve.json",
+            "summary.json"]
 RESUMABLE = ("reproduce", "study")
 
 
@@ -468,8 +475,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.command_line = "python -m oneshot " + shlex.join(argv)
     try:
-        if args.command in OUTPUT_MARKERS:
-            with _output_folder(args.out, OUTPUT_MARKERS[args.command], args.overwrite):
+        if args.command in ("expert", "imitate", "gail"):
+            with _output_folder(args.out, _outputs(args), args.overwrite):
                 summary = args.run(args)
         else:
             summary = args.run(args)

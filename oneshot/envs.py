@@ -11,6 +11,7 @@ here knows their names.
 
 import os
 import random
+import warnings
 from dataclasses import dataclass
 from functools import cache
 
@@ -50,7 +51,9 @@ def _make(env_id: str, **kwargs) -> gym.Env:
     if not isinstance(env_id, str) or not env_id:
         raise OneshotError(f"environment id must be a non-empty string, got {env_id!r}")
     try:
-        return gym.make(env_id, **kwargs)
+        with warnings.catch_warnings():  # a deprecated env would print its warning to stderr
+            warnings.simplefilter("ignore")
+            return gym.make(env_id, **kwargs)
     except (gym.error.Error, ImportError, AttributeError) as error:
         # a registered id whose entry point needs a package that is not installed
         # (jax, shimmy), or a "module:Env" id whose module or class does not exist
@@ -67,7 +70,7 @@ def _describe(space: gym.Space) -> str:
 def env_spaces(env_id: str) -> EnvSpaces:
     """Check that ``env_id`` has spaces ``oneshot`` supports and describe them.
 
-    Raises :class:`OneshotError` naming the space otherwise.
+    Raises :class:`~oneshot.errors.OneshotError` naming the space otherwise.
     """
     env = _make(env_id)
     try:

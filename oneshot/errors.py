@@ -1,4 +1,4 @@
-"""The one exception type for input a user can fix.
+"""The one exception type for input a user can fix, and the check of settings' types.
 
 Every loader and validator in ``oneshot`` raises :class:`OneshotError` with a
 single sentence that names what is wrong (the file, the key, the value).  The
@@ -6,6 +6,48 @@ command line catches exactly this type, prints the sentence and exits with
 status 2; anything else is a bug and keeps its traceback.
 """
 
+import dataclasses
+import types
+import typing
+
 
 class OneshotError(ValueError):
     """A bad input: an unknown environment, a corrupt file, an out-of-range number."""
+
+
+def check_setting_types(settings: object) -> None:
+    """A clear error unless every field of the dataclass ``settings`` has its declared type.
+
+    Settings come from the command line, from code and from checkpoints; a
+    string where a number belongs, or a bool where an int does, would
+    otherwise be accepted and misread (``"no"`` is truthy).  Understood
+    types: bool, int, float (an int is a float), str, ``tuple[int, ...]``,
+    ``X | None``, and dataclasses.
+    """
+    hints = typing.get_type_hints(type(settings))
+    for field in dataclasses.fields(settings):
+        value = getattr(settings, field.name)
+        if not _has_type(value, hints[field.name]):
+            raise OneshotError(f"setting {field.name}={value!r} has the wrong type "
+                               f"(expected {_describe(hints[field.name])})")
+
+
+def _has_type(value: object, hint: object) -> bool:
+    if hint is bool:
+        return type(value) is bool
+    if hint is int:
+        return type(value) is int
+    if hint is float:
+        return type(value) in (int, float)
+    if typing.get_origin(hint) is tuple:
+        item = typing.get_args(hint)[0]
+        return isinstance(value, tuple) and all(_has_type(v, item) for v in value)
+    if typing.get_origin(hint) in (types.UnionType, typing.Union):
+        return any(_has_type(value, option) for option in typing.get_args(hint))
+    if hint is type(None):
+        return value is None
+    return isinstance(value, hint)
+
+
+def _describe(hint: object) -> str:
+    return hint.__name__ if isinstance(hint, type) else str(hint)

@@ -43,7 +43,7 @@ in ``oneshot.imitation``; this module holds the GAN's own parts.
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -67,6 +67,7 @@ from oneshot.imitation import (
     export_policy,
     initial_generator,
     prepare,
+    with_settings,
 )
 from oneshot.nets import mlp
 
@@ -97,7 +98,7 @@ class GANConfig(ImitationConfig):
 def default_config(env_id: str, **overrides) -> GANConfig:
     """The study's defaults for ``env_id``, with ``overrides`` applied."""
     env_spaces(env_id)
-    return replace(GANConfig(env_id), **overrides)
+    return with_settings(GANConfig(env_id), overrides)
 
 
 def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
@@ -166,7 +167,8 @@ def initial_networks(config: GANConfig, data: DemoTensors, seed: int
     """G and D as their seed makes them: ``torch.manual_seed(seed)``, then G, then D.
 
     Both trainers start from here, so seed k of :func:`train` starts from the
-    weights :func:`train_plain` starts from; BC's G (``oneshot.bc``) too.
+    weights :func:`train_plain` starts from; BC (``oneshot.bc``) starts from
+    the same G, through ``oneshot.imitation.initial_generator``.
     """
     spaces = env_spaces(config.env_id)
     generator = initial_generator(config, seed)

@@ -20,7 +20,7 @@ way, and the first two also train and ship the same generator G(s) -> a:
 """
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from itertools import islice
 from pathlib import Path
 
@@ -33,7 +33,7 @@ from oneshot import paper
 from oneshot.checkpoints import load_weights, positive_sizes, read_checkpoint, save_checkpoint
 from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, check_setting_types
 from oneshot.nets import mlp
 from oneshot.windows import ORDERS, demonstration_windows, window_order
 
@@ -60,6 +60,7 @@ class ImitationConfig:
     """Points of the loss curves over the run."""
 
     def __post_init__(self) -> None:
+        check_setting_types(self)
         if self.order not in ORDERS:
             raise OneshotError(f"order must be one of {ORDERS}")
         for name in ("samples", "window", "windows_per_update", "records"):
@@ -74,6 +75,14 @@ class ImitationConfig:
     @property
     def batch_size(self) -> int:
         return self.window * self.windows_per_update
+
+
+def with_settings(config: ImitationConfig, overrides: dict) -> ImitationConfig:
+    """``config`` with ``overrides``; a name that is not one of its settings is a clear error."""
+    names = {field.name for field in fields(config)}
+    if unknown := sorted(set(overrides) - names):
+        raise OneshotError(f"{unknown[0]!r} is not a setting of {type(config).__name__}")
+    return replace(config, **overrides)
 
 
 # --- the demonstration as the networks see it ------------------------------------

@@ -1,8 +1,9 @@
 """The book's methods by name: which trainer trains them, which loader reads them back.
 
 This is the one module that knows every method, so it sits above all of
-them: the algorithms never import each other's loaders, and the
-experiments (``study``, ``reproduce``) and the command line ask here.
+them: below it, no module needs to know which loader reads which kind of
+checkpoint, and the experiments (``study``, ``reproduce``) and the command
+line ask here.
 
 - :func:`imitate` trains the GAN or BC from several seeds and, if asked,
   saves every seed's policy: the one "train and save" of the package.

@@ -19,7 +19,7 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 
 class RandomPolicy:
-    """Uniformly random actions, from its own seeded generator."""
+    """Uniformly random actions, from its own seeded numpy random number generator."""
 
     def __init__(self, env_id: str, seed: int = 0):
         self.spaces = env_spaces(env_id)

@@ -86,7 +86,7 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
 def _run(out: Path, budget: Budget, envs: tuple[str, ...], retrain_expert: bool, command: str,
          progress: bool) -> dict:
     arguments = {"budget": asdict(budget), "envs": list(envs), "retrain_expert": retrain_expert}
-    _claim(out, arguments)
+    _check_arguments(out, arguments)
     # as every unit's training sets it (oneshot.envs.seed_everything), so that the
     # provenance reports it even when every unit was already done
     torch.set_num_threads(1)
@@ -106,7 +106,7 @@ def _run(out: Path, budget: Budget, envs: tuple[str, ...], retrain_expert: bool,
     return results
 
 
-def _claim(out: Path, arguments: dict) -> None:
+def _check_arguments(out: Path, arguments: dict) -> None:
     """Record the arguments of a new run, or check that a resumed run has the same ones."""
     manifest = out / "arguments.json"
     if manifest.exists():

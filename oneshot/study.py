@@ -172,6 +172,7 @@ def _ablations(env_id: str) -> list[Ablation]:
 
 
 ABLATIONS = {env_id: _ablations(env_id) for env_id in VARIANTS}
+"""Chapter 6's ablations per environment, each plot a :class:`Ablation` of variants."""
 
 
 def ablation_variants(env_id: str) -> list[Variant]:

@@ -47,7 +47,7 @@ def window_indices(length: int, m: int) -> np.ndarray:
 def demonstration_windows(lengths: list[int], m: int) -> np.ndarray:
     """Every window of several demonstrations laid end to end, as rows of timestep indices.
 
-    The demonstrations' arrays are concatenated in order (``oneshot.gan.prepare``);
+    The demonstrations' arrays are concatenated in order (``oneshot.imitation.prepare``);
     row j holds one tau_k's m indices into that concatenation, and no window
     crosses from one demonstration into the next.  One demonstration gives
     :func:`window_indices`.

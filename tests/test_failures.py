@@ -398,3 +398,63 @@ def test_the_shipped_files_pass_every_check():
     for env_id in shipped.shipped_envs():
         trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
         Demonstration.load(shipped.demo_path(env_id), env_id)
+
+
+# --- found by review: more crafted values ----------------------------------------------------
+
+
+@pytest.mark.parametrize("hidden", [[2**40, 64], [10**9, 64]])
+def test_a_layer_too_large_to_build_is_refused_before_building(capsys, tmp_path, hidden):
+    record = torch.load(CARTPOLE, weights_only=True)
+    path = checkpoint_file(tmp_path, config={**record["config"], "hidden": hidden})
+    fails(capsys, "evaluate", "--env", "CartPole-v1", "--policy", str(path),
+          words="integers from 1 to 4096")
+
+
+def test_sparse_weights_and_unplain_provenance_are_refused(capsys, tmp_path):
+    record = torch.load(CARTPOLE, weights_only=True)
+    sparse = {**record["state_dict"], "actor.net.0.bias": torch.zeros(64).to_sparse()}
+    fails(capsys, "evaluate", "--env", "CartPole-v1", "--policy",
+          str(checkpoint_file(tmp_path, state_dict=sparse)), words="not a dense tensor")
+    fails(capsys, "demo", "--env", "CartPole-v1", "--seed", "3", "--out",
+          str(tmp_path / "d.npz"), "--expert",
+          str(checkpoint_file(tmp_path, provenance={"x": torch.ones(1)})),
+          words="provenance must be a dictionary of plain values")
+
+
+@pytest.mark.parametrize(("settings", "words"), [
+    ({"normalize_observations": "no"}, "normalize_observations='no' has the wrong type"),
+    ({"init_log_std": "x"}, "init_log_std='x' has the wrong type"),
+    ({"seed": True}, "seed=True has the wrong type"),
+])
+def test_settings_of_the_wrong_type_are_refused(capsys, tmp_path, settings, words):
+    record = torch.load(CARTPOLE, weights_only=True)
+    path = checkpoint_file(tmp_path, config={**record["config"], **settings})
+    fails(capsys, "evaluate", "--env", "CartPole-v1", "--policy", str(path), words=words)
+
+
+def test_a_symlinked_lock_file_is_never_written_through(capsys, tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / files.LOCK_NAME).symlink_to(victim)
+    fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--samples", "400",
+          "--out", str(out), words="cannot be a lock file")
+    assert victim.read_text() == "keep" and (out / files.LOCK_NAME).is_symlink()
+
+
+def test_an_output_that_cannot_be_replaced_is_found_before_training(capsys, monkeypatch,
+                                                                     tmp_path):
+    from oneshot import gan
+
+    monkeypatch.setattr(gan, "train", lambda *a, **k: pytest.fail("trained before failing"))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "policy_seed1.pt").symlink_to(tmp_path / "elsewhere.pt")
+    fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--seeds", "2",
+          "--out", str(out), words="is a symlink")
+
+
+def test_an_environment_gymnasium_warns_about_is_still_one_line(capsys):
+    fails(capsys, "evaluate", "--env", "Taxi-v3", "--policy", "random", words="Taxi-v3")

@@ -36,7 +36,7 @@ def test_imitate_trains_saves_and_records_the_method(demo, tmp_path):
 
 
 def test_bc_has_no_gan_settings(demo):
-    with pytest.raises(TypeError):
+    with pytest.raises(OneshotError, match="'generator_loss' is not a setting of BCConfig"):
         methods.imitate("bc", ENV, [demo], [0], {"samples": 500, "generator_loss": "saturating"})
 
 
