@@ -41,6 +41,9 @@ html:
   # tests/test_site.py checks that it does.
 
 sphinx:
+  # autodoc: the API reference (book/api.md) is generated from the docstrings.
+  extra_extensions:
+    - sphinx.ext.autodoc
   # site_fixes: see its docstring (a duplicated inline script of Sphinx 7 that
   # raised a page error, and a Font Awesome CDN link in matplotlib animations).
   local_extensions:
@@ -67,3 +70,10 @@ sphinx:
     # unset, its script logs "Got invalid theme mode" on a first visit.
     html_context:
       default_mode: auto
+    # The API page lists members in the order the modules define them, the order
+    # they are read in, and signatures without the type hints, which the page shows
+    # in the description instead.
+    autodoc_member_order: bysource
+    autodoc_typehints: description
+    # a method without its own docstring (a forward) says nothing, not torch's text
+    autodoc_inherit_docstrings: false

@@ -16,4 +16,5 @@ parts:
       - file: book/06_beyond
   - caption: Back matter
     chapters:
+      - file: book/api
       - file: book/references

@@ -37,9 +37,12 @@ Per page it checks, and reports every failure at once:
   image), and no widget JSON is visible as text;
 - every equation is typeset by MathJax without a TeX error; no Markdown table
   in an output is left as raw pipes;
-- no ``??`` and no unresolved cross-reference in the text, and every internal
-  link points at a page and anchor that exist (Python-domain roles such as
-  ``{func}`` are exempt: the book has no API pages, so they render as code);
+- no ``??`` and no unresolved cross-reference in the text, an API link
+  (``{func}`` and the other Python roles) included: each must reach its entry
+  on the API page, which autodoc generates; and every internal link points at
+  a page and anchor that exist. The only exemption is the type names of the
+  API page's parameter lists and type aliases (``torch.Tensor``, ``dict``),
+  which no offline build can link;
 - the book's title and author line; chapters of a ``numbered`` part of the
   table of contents carry their number; notebook pages offer their ``.ipynb``
   through the theme's download button, and that file is served;
@@ -473,7 +476,8 @@ def check_text(page: Any) -> list[str]:
         problems.append(f"unresolved reference '??' in: ...{text[max(0, at - 60):at + 20]}...")
     unresolved = page.evaluate(
         """() => [...document.querySelectorAll('.bd-article .xref')]
-            .filter(x => !x.closest('a') && !x.classList.contains('py'))
+            .filter(x => !x.closest('a') && !x.closest('dl.field-list')
+                         && !x.parentElement.textContent.startsWith('alias of'))
             .map(x => x.className + ': ' + x.textContent.slice(0, 60))"""
     )
     problems += [f"unresolved cross-reference ({u})" for u in unresolved]
