@@ -44,6 +44,8 @@ sphinx:
   # autodoc: the API reference (book/api.md) is generated from the docstrings.
   extra_extensions:
     - sphinx.ext.autodoc
+    # pseudocode boxes (prf:algorithm), numbered and cross-referenced
+    - sphinx_proof
   # site_fixes: see its docstring (a duplicated inline script of Sphinx 7 that
   # raised a page error, and a Font Awesome CDN link in matplotlib animations).
   local_extensions:
