@@ -5,7 +5,7 @@ state-action pairs (s, a) a policy visits when it acts in the environment,
 against the expert's.  A discriminator D(s, a), the probability that (s, a) is
 the expert's (the sign convention of ``oneshot.gan``), and the policy pi play
 
-    min_pi max_D  E_E[log D(s, a)] + E_pi[log(1 - D(s, a))]                (eq. 6.1)
+    min_pi max_D  E_E[log D(s, a)] + E_pi[log(1 - D(s, a))]                (eq. 6.2)
 
 D is fitted by binary cross-entropy, expert pairs labelled 1 and the agent's
 pairs labelled 0, on the demonstration against the agent's latest rollout.
@@ -13,14 +13,14 @@ The policy cannot differentiate through the environment, so it is improved by
 reinforcement learning, here the TRPO of chapter 2 unchanged, with the
 environment's reward replaced by one read off D:
 
-    gail:   r(s, a) = -log(1 - D(s, a))                                     (eq. 6.2)
-    logit:  r(s, a) =  log D(s, a) - log(1 - D(s, a))                        (eq. 6.3)
+    gail:   r(s, a) = -log(1 - D(s, a))
+    logit:  r(s, a) =  log D(s, a) - log(1 - D(s, a))
 
-Both grow with D.  Eq. 6.2, Ho and Ermon's, is always positive, so where an
+Both grow with D.  The first, Ho and Ermon's, is always positive, so where an
 episode can end early (CartPole's pole falls) every step survived earns
 something and a positive reward per step is by itself a reason to stay alive:
 the reward carries a survival bonus that has nothing to do with the expert.
-Eq. 6.3, the logit of D, is zero where D cannot tell agent from expert,
+The second, the logit of D, is zero where D cannot tell agent from expert,
 negative where it can, and so just as biased the other way: while D rejects the
 agent, ending the episode early is the way to lose less.  Termination and
 truncation are handled exactly as TRPO handles them (``trpo.collect_rollout``).
@@ -72,7 +72,7 @@ class GAILConfig:
     total_steps: int = 300_000
     """Environment steps to train for, summed over the parallel environments."""
     reward: str = "gail"
-    """The reward read off D: 'gail' (eq. 6.2) or 'logit' (eq. 6.3)."""
+    """The reward read off D: 'gail', -log(1 - D), or 'logit', log D - log(1 - D)."""
     discriminator_hidden: tuple[int, ...] = paper.NETWORK["hidden"]
     """Hidden layers of D (the paper's 2 x 32)."""
     discriminator_lr: float = paper.NETWORK["learning_rate"]
@@ -160,7 +160,7 @@ class Discriminator(nn.Module):
 
 
 def reward(logits: torch.Tensor, form: str) -> torch.Tensor:
-    """The agent's reward from D's logit l, D = sigmoid(l) (eqs. 6.2 and 6.3).
+    """The agent's reward from D's logit l, D = sigmoid(l): 'gail' or 'logit' (module docstring).
 
     -log(1 - sigmoid(l)) = softplus(l), and log D - log(1 - D) = l.
     """
@@ -174,7 +174,7 @@ def reward(logits: torch.Tensor, form: str) -> torch.Tensor:
 def update_discriminator(discriminator: Discriminator, optimizer: torch.optim.Optimizer,
                          agent: torch.Tensor, expert: torch.Tensor, config: GAILConfig,
                          rng: torch.Generator) -> float:
-    """A few Adam steps of eq. 6.1's inner max: expert pairs to 1, the agent's to 0.
+    """A few Adam steps of eq. 6.2's inner max: expert pairs to 1, the agent's to 0.
 
     Each step draws a minibatch of the rollout's pairs and as many demonstration
     pairs (with replacement: one demonstration holds at most T of them).
@@ -185,7 +185,8 @@ def update_discriminator(discriminator: Discriminator, optimizer: torch.optim.Op
         fake = agent[torch.randint(len(agent), (size,), generator=rng)]
         real = expert[torch.randint(len(expert), (size,), generator=rng)]
         logits = discriminator(torch.cat([real, fake]))
-        loss = discriminator_loss(logits[:size, None], logits[size:, None])  # eq. 6.1, as eq. 4.1
+        # eq. 6.2's inner max is the GAN's D loss, eq. 4.3
+        loss = discriminator_loss(logits[:size, None], logits[size:, None])
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -193,7 +194,7 @@ def update_discriminator(discriminator: Discriminator, optimizer: torch.optim.Op
 
 
 class AdversarialReward:
-    """TRPO's reward in GAIL: after each rollout, D's update, then eq. 6.2 (or 6.3) read off D.
+    """TRPO's reward in GAIL: after each rollout, D's update, then the reward read off D.
 
     It is the learned reward of ``trpo.train``, which is all GAIL adds to TRPO.
     ``trpo.train`` makes it once the policy is drawn; D's minibatches then

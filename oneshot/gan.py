@@ -18,8 +18,8 @@ is either that minimax term itself, which saturates (vanishing gradient) when D
 confidently rejects G's actions, or the non-saturating form of Goodfellow et
 al., which is what is used in practice:
 
-    saturating:      minimise  E[log(1 - D(s, G(s)))]                       (eq. 4.2)
-    non-saturating:  minimise -E[log D(s, G(s))]                            (eq. 4.3)
+    saturating:      minimise  E[log(1 - D(s, G(s)))]                  (eq. 4.6, left)
+    non-saturating:  minimise -E[log D(s, G(s))]                       (eq. 4.6, right)
 
 Actions.  A ``Box`` action is G's output squashed by tanh into the bounds.  A
 ``Discrete`` action enters D one-hot.  For G's action there are three choices:
@@ -83,7 +83,7 @@ class GANConfig(ImitationConfig):
     """
 
     generator_loss: str = "non-saturating"
-    """'non-saturating' (eq. 4.3) or 'saturating' (eq. 4.2)."""
+    """'non-saturating' or 'saturating', the two forms of eq. 4.6."""
     discrete_input: str = "gumbel"
     """How G's discrete action enters D: 'straight-through', 'gumbel' or 'softmax'."""
 
@@ -130,7 +130,7 @@ def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
 
 
 def generator_loss(generated_logits: torch.Tensor, kind: str) -> torch.Tensor:
-    """G's loss, eq. 4.3 (non-saturating) or eq. 4.2 (saturating); shapes as for D's."""
+    """G's loss, eq. 4.6: non-saturating, or saturating; shapes as for D's."""
     if kind == "saturating":
         return -F.softplus(generated_logits).mean(dim=(-2, -1))
     return F.softplus(-generated_logits).mean(dim=(-2, -1))
@@ -177,7 +177,7 @@ def initial_networks(config: GANConfig, data: DemoTensors, seed: int
 
 
 def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANResult:
-    """The paper's GAN for one seed, written plainly: chapter 4's listing, eqs. 4.1 to 4.3.
+    """The paper's GAN for one seed, written plainly: chapter 4's listing, eqs. 4.1, 4.3 and 4.6.
 
     :func:`train` is the same algorithm for several seeds at once.
     """
@@ -196,7 +196,7 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANR
         s, a_expert = data.states[t], data.expert_actions[t]
         a_generated = generated_actions(G(s), spaces, config.discrete_input, noise)
 
-        # D's step: ascend L(G, D) of eq. 4.1, the expert's pairs towards 1, G's towards 0
+        # D's step: descend eq. 4.3, i.e. ascend L of eq. 4.1: the expert's pairs to 1, G's to 0
         expert_logits = D(torch.cat([s, a_expert], -1))
         generated_logits = D(torch.cat([s, a_generated.detach()], -1))
         d_loss = discriminator_loss(expert_logits, generated_logits)
@@ -204,7 +204,7 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANR
         d_loss.backward()
         d_optimizer.step()
 
-        # G's step, through the updated D: descend eq. 4.3 (or 4.2, the saturating form)
+        # G's step, through the updated D: descend eq. 4.6, non-saturating (or saturating)
         g_loss = generator_loss(D(torch.cat([s, a_generated], -1)), config.generator_loss)
         g_optimizer.zero_grad()
         g_loss.backward()  # D's weights get gradients too; its next step zeroes them

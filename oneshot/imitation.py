@@ -155,7 +155,7 @@ def discriminator_loss(expert_logits: torch.Tensor, generated_logits: torch.Tens
                        ) -> torch.Tensor:
     """-L(G, D) of eq. 4.1: D maximises log D(expert) + log(1 - D(generated)).
 
-    The GAN's D (chapter 4) and GAIL's (eq. 6.1, chapter 6) minimise this one loss.
+    It is eq. 4.3.  The GAN's D (chapter 4) and GAIL's (eq. 6.2, chapter 6) minimise it.
 
     With D = sigmoid(logit): -log D = softplus(-logit), -log(1 - D) = softplus(logit).
     Logits of shape (B, 1) give a number; (K, B, 1), each seed's own mean loss, (K,).

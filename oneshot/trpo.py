@@ -274,7 +274,7 @@ def collect_rollout(envs, obs: np.ndarray, actor: Actor, normalizer: Observation
 
 def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
         terminated: torch.Tensor, ended: torch.Tensor, gamma: float, lam: float):
-    """Generalised advantage estimation (Schulman et al. 2016), eq. 2.4.
+    """Generalised advantage estimation (Schulman et al. 2016), eq. 2.5.
 
     delta_t = r_t + gamma * (1 - terminated_t) * V(s_{t+1}) - V(s_t)
     A_t     = delta_t + gamma * lam * (1 - ended_t) * A_{t+1}
@@ -328,7 +328,7 @@ def fisher_vector_product(actor: Actor, obs, old_params, old_log_std, damping: f
 
 
 def conjugate_gradient(matvec, b: torch.Tensor, iterations: int, tolerance: float = 1e-10):
-    """Solve A x = b for a symmetric positive-definite A given only x -> A x (eq. 2.5).
+    """Solve A x = b for a symmetric positive-definite A given only x -> A x (eq. 2.4's F s = g).
 
     Each iteration moves along a direction A-conjugate to all earlier ones, so
     in exact arithmetic n iterations solve an n-dimensional system; a few
