@@ -17,8 +17,11 @@ produces; this test proves that the static site shows them. It
    127.0.0.1, in a thread of this process;
 3. opens every page listed in ``_toc.yml`` in headless Chromium (Debian's
    ``/usr/bin/chromium``, driven by Playwright; Playwright never downloads a
-   browser here). If Chromium or Playwright is missing, every page test fails
-   with a one-line message saying what to install; nothing is skipped.
+   browser here). Where Chromium is not installed, the page tests are skipped
+   with ``apt-get install -y chromium`` as the reason, so that a newcomer's
+   ``pytest`` passes after the README's install alone (the build itself is
+   still checked, by its own test). With ``ONESHOT_REQUIRE_BROWSER=1``, which
+   ``.ci/run`` sets, a missing browser fails them instead.
 
 Per page it checks, and reports every failure at once:
 
@@ -154,13 +157,13 @@ def _docname(file: str) -> str:
 
 @pytest.fixture(scope="session")
 def browser() -> Iterator[Any]:
-    """Headless Chromium; fails (never skips) with what to install if it is missing."""
+    """Headless Chromium; where it is missing, skipped (or failed under ONESHOT_REQUIRE_BROWSER)."""
     if not CHROMIUM.is_file():
-        pytest.fail(
-            f"Chromium not found at {CHROMIUM}: the browser test needs Debian's chromium "
-            "package (apt-get install -y chromium), or CHROMIUM=/path/to/chromium",
-            pytrace=False,
-        )
+        message = (f"Chromium not found at {CHROMIUM}: the browser test needs Debian's chromium "
+                   "package (apt-get install -y chromium), or CHROMIUM=/path/to/chromium")
+        if os.environ.get("ONESHOT_REQUIRE_BROWSER"):
+            pytest.fail(message, pytrace=False)
+        pytest.skip(message)
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -600,6 +603,12 @@ def _luminance(css_color: str) -> float:
 
 
 # --- the tests -----------------------------------------------------------------------
+
+
+def test_the_book_builds_without_a_warning(site: Path) -> None:
+    """The build alone, which needs no browser: every page of the table of contents is made."""
+    for toc_page in toc_pages():
+        assert (site / toc_page.html).is_file(), f"{toc_page.html} was not built"
 
 
 @pytest.mark.parametrize("toc_page", toc_pages(), ids=lambda p: p.doc)
