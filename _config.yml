@@ -46,6 +46,8 @@ sphinx:
     - sphinx.ext.autodoc
     # pseudocode boxes (prf:algorithm), numbered and cross-referenced
     - sphinx_proof
+    # exercises and their folded solutions; tests/test_exercises.py runs the solutions' code
+    - sphinx_exercise
   # site_fixes: see its docstring (a duplicated inline script of Sphinx 7 that
   # raised a page error, and a Font Awesome CDN link in matplotlib animations).
   local_extensions:
