@@ -49,6 +49,9 @@ Per page it checks, and reports every failure at once:
 - the book's title and author line; chapters of a ``numbered`` part of the
   table of contents carry their number; notebook pages offer their ``.ipynb``
   through the theme's download button, and that file is served;
+- no page scrolls sideways, at 1280 px and at a phone's 400 px: what is wider
+  than the text column (an equation, a table, an API signature) wraps or
+  scrolls inside its own box;
 - in dark mode (the reader's system preference, which the theme follows)
   every figure keeps a near-white background, so its black ink stays legible.
 
@@ -100,6 +103,8 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 VIEWPORT = {"width": 1280, "height": 900}
+PHONE = {"width": 400, "height": 860}
+"""A phone's width: no page may scroll sideways there either."""
 TIMEOUT_MS = 20_000
 
 CONFIG = yaml.safe_load((ROOT / "_config.yml").read_text())
@@ -523,6 +528,22 @@ def check_links(page: Any, site_url: str) -> list[str]:
     return problems
 
 
+def check_width(page: Any) -> list[str]:
+    """The page never scrolls sideways: what is wider than the column scrolls in its own box."""
+    overflow = page.evaluate(
+        "() => document.documentElement.scrollWidth - document.documentElement.clientWidth")
+    if overflow <= 0:
+        return []
+    width = page.viewport_size["width"]
+    culprits = page.evaluate(
+        """(width) => [...document.querySelectorAll('.bd-article *')]
+            .filter(e => e.getBoundingClientRect().right > width + 1)
+            .filter(e => ![...e.children].some(c => c.getBoundingClientRect().right > width + 1))
+            .slice(0, 3).map(e => e.tagName.toLowerCase() + ': ' + e.textContent.slice(0, 50))""",
+        width)
+    return [f"the page scrolls sideways by {overflow} px at {width} px wide: {culprits}"]
+
+
 def check_page_frame(page: Any, toc_page: TocPage) -> list[str]:
     """Title, author, chapter number, and the notebook download."""
     problems = []
@@ -627,6 +648,7 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         problems += check_text(page)
         problems += check_links(page, site_url)
         problems += check_page_frame(page, toc_page)
+        problems += check_width(page)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.png", full_page=True)
         problems += check_animations(page)
@@ -640,6 +662,21 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.png", full_page=True)
         problems += check_dark_mode(page)
         problems += log.problems()
+    finally:
+        context.close()
+    assert not problems, f"{toc_page.html}:\n  " + "\n  ".join(problems)
+
+
+@pytest.mark.parametrize("toc_page", toc_pages(), ids=lambda p: p.doc)
+def test_page_fits_a_phone(browser: Any, site_url: str, toc_page: TocPage) -> None:
+    """At 400 px wide, one page of the table of contents does not scroll sideways."""
+    context = browser.new_context(viewport=PHONE)
+    context.set_default_timeout(TIMEOUT_MS)
+    page = context.new_page()
+    try:
+        page.goto(urljoin(site_url, toc_page.html), wait_until="load")
+        page.evaluate(_SETTLE)
+        problems = check_width(page)
     finally:
         context.close()
     assert not problems, f"{toc_page.html}:\n  " + "\n  ".join(problems)
