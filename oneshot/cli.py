@@ -289,8 +289,7 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
     from oneshot import reproduce
 
     budget = reproduce.QUICK if args.quick else reproduce.FULL
-    out = writable_folder(args.out or Path("reproduction-quick" if args.quick
-                                             else "reproduction"))
+    out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
     envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
     results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
                             progress=True)
@@ -323,7 +322,6 @@ def _add_study(parser: argparse.ArgumentParser) -> None:
 def _run_study(args: argparse.Namespace) -> dict:
     from oneshot.study import VARIANTS, run_study
 
-    writable_folder(args.out)
     rows = run_study(args.out, args.env or list(VARIANTS), seeds=args.seeds, part=args.part,
                      progress=True)
     for env_id, env_rows in rows.items():

@@ -95,7 +95,7 @@ class GAILConfig:
             "discriminator_steps": self.discriminator_steps >= 0,
             "discriminator_minibatch": self.discriminator_minibatch >= 1,
             "discriminator_hidden": len(self.discriminator_hidden) >= 1
-            and all(type(size) is int and size >= 1 for size in self.discriminator_hidden),
+            and min(self.discriminator_hidden) >= 1,
         }
         if bad := [name for name, ok in checks.items() if not ok]:
             raise OneshotError(f"GAIL setting {bad[0]}={getattr(self, bad[0])!r} is out of range")

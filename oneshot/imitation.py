@@ -64,12 +64,11 @@ class ImitationConfig:
         if self.order not in ORDERS:
             raise OneshotError(f"order must be one of {ORDERS}")
         for name in ("samples", "window", "windows_per_update", "records"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise OneshotError(f"{name} must be a positive integer, got {value!r}")
+            if getattr(self, name) < 1:
+                raise OneshotError(f"{name} must be a positive integer, got {getattr(self, name)}")
         if not self.learning_rate > 0:
             raise OneshotError(f"learning_rate must be positive, got {self.learning_rate}")
-        if not self.hidden or not all(type(h) is int and h >= 1 for h in self.hidden):
+        if not self.hidden or min(self.hidden) < 1:
             raise OneshotError(f"hidden must be positive layer sizes, got {self.hidden!r}")
 
     @property

@@ -94,8 +94,7 @@ class TRPOConfig:
             "backtrack_steps": self.backtrack_steps >= 1,
             "backtrack_ratio": 0 < self.backtrack_ratio < 1, "value_lr": self.value_lr > 0,
             "value_epochs": self.value_epochs >= 0, "value_minibatch": self.value_minibatch >= 1,
-            "hidden": len(self.hidden) >= 1
-            and all(type(size) is int and size >= 1 for size in self.hidden),
+            "hidden": len(self.hidden) >= 1 and min(self.hidden) >= 1,
         }
         if bad := [name for name, ok in checks.items() if not ok]:
             raise OneshotError(f"TRPO setting {bad[0]}={getattr(self, bad[0])!r} is out of range")
