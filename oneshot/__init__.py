@@ -14,8 +14,8 @@ figures and the command line.
 ``render``      frames, filmstrips and animations (ch. 1)
 ``windows``     sub-demonstrations tau_k (ch. 3)
 ``symmetry``    mirror images of a demonstration (ch. 6)
-(helpers)       ``nets``, ``batched``, ``checkpoints``, ``files``, ``shipped``,
-                ``provenance``, ``errors``
+(helpers)       ``nets``, ``batched``, ``compiled``, ``checkpoints``, ``files``,
+                ``shipped``, ``provenance``, ``errors``
 *algorithms*
 ``trpo``        the TRPO expert (ch. 2), and GAIL's policy learner (ch. 6)
 ``imitation``   what every imitator shares: data, windows, G as a policy (ch. 3 to 6)

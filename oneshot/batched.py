@@ -1,60 +1,146 @@
-"""K networks of one shape trained side by side, one batched product per layer (chapter 4).
+"""K small networks trained side by side, gradients written out (chapter 4, appendix).
 
-The book trains every setting from several seeds.  One after the other, five
-seeds cost five times one; but these networks are so small that an update's
-time goes to fixed costs per operation, not to arithmetic, so K networks
-evaluated together cost little more than one.  :class:`BatchedMLP` holds K
-copies of ``oneshot.nets.mlp`` as stacked tensors, weights of shape
-(K, fan_in, fan_out), and applies all of them with one ``torch.baddbmm`` per
-layer to inputs of shape (K, B, fan_in).
+The fast trainers (``oneshot.gan.train``, ``oneshot.bc.train``) run the
+algorithm of the plain ones for K seeds at once.  These networks are so small
+that an update's time goes to fixed costs per operation, not to arithmetic;
+this module removes those costs in three ways.
 
-Nothing is shared between the K slices.  Each starts from the weights of its
-own plain network, made under its own seed; autograd differentiates the
-batched products; and one ``torch.optim.Adam`` over the stacked tensors is K
-independent Adams, because Adam acts element by element.  So slice k runs the
-algorithm of the plain one-seed trainer on seed k's windows.  It does not
-round like it: a batched product adds in another order than a lone one, and a
-long training run amplifies the last bit, so the two are compared with
-tolerances (``tests/test_gan.py``), never bit for bit.
+- **K networks as one tensor.**  Seed k's weights are row k of one flat
+  tensor of shape (K, P) (:class:`Stack`).  A layer is a view into it, weights
+  (K, fan_in, fan_out), and all K networks apply it with one ``torch.bmm`` to
+  inputs of shape (K, B, fan_in).  Nothing is shared between the rows: each
+  starts from the weights of its own plain network, and Adam acts element by
+  element, so one :func:`adam` over (K, P) is K independent Adams.
+- **The backward pass by hand.**  A tanh MLP's gradient is a few products
+  (:func:`backward`); written out, it needs no autograd tape, and a compiler
+  sees one plain function of tensors in and tensors out.
+- **One compiled update.**  ``oneshot.compiled`` hands that function to
+  ``torch.compile``, which fuses the element-wise work between the products.
+
+Slice k runs the plain trainer's arithmetic on seed k's windows but does not
+round like it: a batched product adds in another order, and a long run
+amplifies the last bit, so the two are compared with tolerances
+(``tests/test_gan.py``), never bit for bit.
 """
+
+from dataclasses import dataclass
+from itertools import pairwise
 
 import torch
 from torch import nn
 
+ADAM_BETAS = (0.9, 0.999)
+ADAM_EPS = 1e-8
+"""``torch.optim.Adam``'s defaults, which the plain trainers use."""
 
-class BatchedMLP(nn.Module):
-    """K tanh MLPs of one shape: input (K, B, fan_in) -> output (K, B, fan_out)."""
 
-    def __init__(self, networks: list[nn.Sequential]):
-        super().__init__()
-        layers = [[m for m in network if isinstance(m, nn.Linear)] for network in networks]
-        self.weights = nn.ParameterList(
-            nn.Parameter(torch.stack([linears[i].weight.detach().T for linears in layers]))
-            for i in range(len(layers[0])))
-        self.biases = nn.ParameterList(
-            nn.Parameter(torch.stack([linears[i].bias.detach()[None] for linears in layers]))
-            for i in range(len(layers[0])))
+@dataclass(frozen=True)
+class Stack:
+    """The layout of K tanh MLPs of layer ``sizes`` in one (K, P) tensor.
 
-    def forward(self, x: torch.Tensor, frozen: bool = False) -> torch.Tensor:
-        """The K outputs.  ``frozen``: gradients reach ``x`` but not the weights.
+    Row k holds, layer after layer, that layer's weight (fan_in x fan_out,
+    row-major) and then its bias.
+    """
 
-        G's step differentiates D's output with respect to G's actions only;
-        D's weights, detached, then take no gradient that would be thrown away.
-        """
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            if frozen:
-                weight, bias = weight.detach(), bias.detach()
-            x = torch.baddbmm(bias, x, weight)
-            if i < last:
-                x = torch.tanh(x)
-        return x
+    sizes: tuple[int, ...]
 
-    def state_dicts(self) -> list[dict[str, torch.Tensor]]:
-        """Each network as the ``state_dict`` of its ``oneshot.nets.mlp``, copied."""
-        count = self.weights[0].shape[0]
-        return [{name: tensor
-                 for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True))
-                 for name, tensor in ((f"{2 * i}.weight", weight[k].detach().T.contiguous()),
-                                      (f"{2 * i}.bias", bias[k, 0].detach().clone()))}
-                for k in range(count)]
+    @property
+    def count(self) -> int:
+        """P: the parameters of one network."""
+        return sum(fan_in * fan_out + fan_out for fan_in, fan_out in pairwise(self.sizes))
+
+    def layers(self, flat: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Views into ``flat`` (K, P): per layer, weights (K, in, out) and bias (K, 1, out)."""
+        views, start = [], 0
+        for fan_in, fan_out in pairwise(self.sizes):
+            weight = flat[:, start:start + fan_in * fan_out].view(-1, fan_in, fan_out)
+            start += fan_in * fan_out
+            views.append((weight, flat[:, start:start + fan_out].view(-1, 1, fan_out)))
+            start += fan_out
+        return views
+
+    def stack(self, networks: list[nn.Sequential]) -> torch.Tensor:
+        """The (K, P) tensor of K ``oneshot.nets.mlp`` networks of these sizes, copied."""
+        rows = []
+        for network in networks:
+            linears = [m for m in network if isinstance(m, nn.Linear)]
+            if [linears[0].in_features, *(m.out_features for m in linears)] != list(self.sizes):
+                raise ValueError(f"a network is not of sizes {self.sizes}")
+            rows.append(torch.cat([t for m in linears
+                                   for t in (m.weight.detach().T.reshape(-1), m.bias.detach())]))
+        return torch.stack(rows)
+
+    def state_dicts(self, flat: torch.Tensor) -> list[dict[str, torch.Tensor]]:
+        """Each row as the ``state_dict`` of its ``oneshot.nets.mlp``, copied."""
+        layers = self.layers(flat.detach())
+        return [{name: tensor for i, (weight, bias) in enumerate(layers)
+                 for name, tensor in ((f"{2 * i}.weight", weight[k].T.contiguous()),
+                                      (f"{2 * i}.bias", bias[k, 0].clone()))}
+                for k in range(flat.shape[0])]
+
+
+def tanh(x: torch.Tensor) -> torch.Tensor:
+    """tanh(x) = 1 - 2 / (exp(2x) + 1).
+
+    The same function as ``torch.tanh`` to within 3e-7 (``tests/test_fast.py``),
+    and much cheaper under ``torch.compile``: inductor's tanh is accurate to
+    the last bit, which training does not need, and in a profile of the
+    compiled update it was the largest element-wise cost.  For large ``abs(x)``, exp
+    saturates to 0 or inf and the formula to -1 or 1, as it should.
+    """
+    return 1 - 2 / (torch.exp(2 * x) + 1)
+
+
+def forward(layers: list[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor
+            ) -> list[torch.Tensor]:
+    """The K networks on x (K, B, fan_in): every layer's output, the last one raw.
+
+    The list starts with ``x`` itself; :func:`backward` needs every entry.
+    """
+    outputs = [x]
+    for i, (weight, bias) in enumerate(layers):
+        x = torch.bmm(x, weight) + bias
+        outputs.append(tanh(x) if i < len(layers) - 1 else x)
+        x = outputs[-1]
+    return outputs
+
+
+def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
+             grad_output: torch.Tensor, weights: bool = True
+             ) -> tuple[torch.Tensor | None, torch.Tensor]:
+    """Back-propagation through :func:`forward`: the loss's gradients, given d loss / d output.
+
+    For layer l, z = h W + b and h' = tanh(z): dW = h^T dz, db = sum of dz
+    over the batch, dh = dz W^T, and through tanh dz = dh' (1 - h'^2).
+    Returns the weights' gradient as one (K, P) tensor laid out like the
+    :class:`Stack` (or None when ``weights`` is false: G's step wants only
+    d loss / d input of D), and d loss / d input.
+    """
+    grads = []
+    grad = grad_output
+    for i in range(len(layers) - 1, -1, -1):
+        weight, _ = layers[i]
+        if weights:
+            grads.append(torch.cat([torch.bmm(outputs[i].transpose(1, 2), grad).flatten(1),
+                                    grad.sum(1)], dim=1))
+        grad = torch.bmm(grad, weight.transpose(1, 2))
+        if i > 0:
+            grad = grad * (1 - outputs[i] ** 2)
+    return (torch.cat(grads[::-1], dim=1) if weights else None), grad
+
+
+def adam(flat: torch.Tensor, grad: torch.Tensor, moments: torch.Tensor, step: torch.Tensor,
+         learning_rate: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """One step of Adam (Kingma and Ba 2015), as ``torch.optim.Adam`` computes it.
+
+    ``moments`` stacks the first and second moment estimates, (2, K, P);
+    ``step`` is the step number t >= 1 as a tensor, so that a compiled update
+    does not see a new constant, and recompile, at every step.  Returns the
+    new weights and moments.
+    """
+    beta1, beta2 = ADAM_BETAS
+    first = beta1 * moments[0] + (1 - beta1) * grad
+    second = beta2 * moments[1] + (1 - beta2) * grad * grad
+    step_size = learning_rate / (1 - beta1 ** step)
+    denominator = second.sqrt() / (1 - beta2 ** step).sqrt() + ADAM_EPS
+    return flat - step_size * first / denominator, torch.stack([first, second])

@@ -179,7 +179,7 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
                         help=f"iterations per seed (default: {defaults.samples:.0e})")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
                         help="train K seeds, SEED .. SEED+K-1, as one batched computation "
-                        "(default: 1)")
+                        "on all the machine's cores (default: 1)")
     parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
     parser.add_argument("--out", type=Path, required=True, help="folder for the policies")
     parser.add_argument("--mirror", action="store_true",
@@ -200,6 +200,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     from dataclasses import asdict
 
     from oneshot import methods
+    from oneshot.provenance import cores
 
     if args.seed + args.seeds > 2**32:
         raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
@@ -210,18 +211,21 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     method = args.method + ("+mirror" if args.mirror else "")
     result = methods.imitate(method, args.env, [demo], seeds, overrides, policies,
                              {"command": args.command_line, "demo": str(demo_path)},
-                             progress=True)
+                             progress=True, threads=min(cores(), len(seeds)))
+    training = result.seconds - result.compile_seconds
     summary = {
         "env": args.env, "method": args.method, "seeds": seeds, "samples": result.samples,
-        "seconds": round(result.seconds, 2),
-        "samples_per_second": round(result.samples * len(seeds) / result.seconds),
+        "seconds": round(result.seconds, 2), "compile_seconds": round(result.compile_seconds, 2),
+        "training_seconds": round(training, 2),
+        "samples_per_second": round(result.samples * len(seeds) / training),
         "config": asdict(result.config), "demo": str(demo_path), "mirror": args.mirror,
         "policies": [str(path) for path in policies], "command": args.command_line,
     }
     write_json(args.out / "curves.json", result.curves)
     write_json(args.out / "summary.json", summary)
+    compiling = f" ({result.compile_seconds:.1f} s compiling)" if result.compile_seconds else ""
     print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {result.samples} samples in "
-          f"{result.seconds:.1f} s; policies in {args.out}")
+          f"{result.seconds:.1f} s{compiling}; policies in {args.out}")
     return summary
 
 

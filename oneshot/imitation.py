@@ -185,13 +185,15 @@ class WindowBatches:
 
     def __init__(self, config: ImitationConfig, demos: Demonstrations, seed: int):
         lengths = [len(demo) for demo in as_list(demos)]
-        self.windows = torch.as_tensor(demonstration_windows(lengths, config.window))
+        self.windows = demonstration_windows(lengths, config.window)
         self.order = window_order(len(self.windows), config.order, seed)
         self.per_update = config.windows_per_update
 
     def next(self, size: int) -> torch.Tensor:
         """The next batch's timesteps, cut to ``size`` (the budget's last batch may be short)."""
-        return self.windows[list(islice(self.order, self.per_update))].flatten()[:size]
+        # numpy, not torch, gathers the rows: a tenth of the time, which a fast update notices
+        rows = self.windows[list(islice(self.order, self.per_update))]
+        return torch.from_numpy(rows.reshape(-1)[:size])
 
 
 class Curves:
@@ -209,10 +211,20 @@ class Curves:
         for name, value in values.items():
             self.totals[name] = self.totals.get(name, 0) + value.detach().reshape(-1)
         self.updates += 1
-        if samples >= self.next or samples == self.last:
-            self.records.append({"samples": samples, **{
-                name: (total / self.updates).tolist() for name, total in self.totals.items()}})
-            self.totals, self.updates, self.next = {}, 0, self.next + self.every
+        if self.due(samples):
+            self.record(samples, **{name: total / self.updates
+                                    for name, total in self.totals.items()})
+            self.totals, self.updates = {}, 0
+
+    def due(self, samples: int) -> bool:
+        """Whether a record is due after the update that brought training to ``samples``."""
+        return samples >= self.next or samples == self.last
+
+    def record(self, samples: int, **means: torch.Tensor) -> None:
+        """A record of the means since the last one (a trainer that sums its own values)."""
+        self.records.append({"samples": samples, **{
+            name: mean.reshape(-1).tolist() for name, mean in means.items()}})
+        self.next += self.every
 
 
 # --- the learned policy ----------------------------------------------------------

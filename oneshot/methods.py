@@ -32,7 +32,7 @@ CHECKPOINT_LOADERS = {"trpo": trpo.load_expert, "generator": imitation.load_poli
 
 def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Sequence[int],
             settings: dict | None = None, policy_files: Sequence[Path] | None = None,
-            provenance: dict | None = None, progress: bool = False
+            provenance: dict | None = None, progress: bool = False, threads: int = 1
             ) -> gan.GANResult | bc.BCResult:
     """Train ``method`` on ``demos`` from every seed, as one batched run.
 
@@ -40,6 +40,7 @@ def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Seq
     images are added (``oneshot.symmetry``, chapter 6).  ``settings``
     override the method's defaults.  With ``policy_files``, seed k's policy
     is saved to ``policy_files[k]``, recording ``method`` and ``provenance``.
+    ``threads``: torch's thread count for the run.
     """
     trainer, _, ingredient = method.partition("+")
     if trainer not in IMITATORS or ingredient not in ("", "mirror"):
@@ -47,7 +48,7 @@ def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Seq
     module = IMITATORS[trainer]
     config = module.default_config(env_id, **(settings or {}))
     data = augment(list(demos), mirror(env_id)) if ingredient else list(demos)
-    result = module.train(config, data, list(seeds), progress=progress)
+    result = module.train(config, data, list(seeds), progress=progress, threads=threads)
     if policy_files is not None:
         imitation.save_policies(result, method, policy_files, provenance or {})
     return result

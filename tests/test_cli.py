@@ -129,6 +129,7 @@ def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_p
 
     from oneshot import gan, imitation, shipped
     from oneshot.demos import Demonstration
+    from oneshot.provenance import cores
 
     out = tmp_path / "gan"
     result = run("imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "2", "--seed",
@@ -136,10 +137,15 @@ def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_p
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["seeds"] == [3, 4] and summary["samples"] == 2000
+    # too short a run to compile; the seconds of both parts are reported
+    assert summary["compile_seconds"] == 0
+    assert summary["training_seconds"] == pytest.approx(summary["seconds"], abs=0.01)
+    assert "sample/s" in result.stderr  # the progress bar's rate
     demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
     states = torch.as_tensor(demo.observations)
     config = gan.default_config("CartPole-v1", samples=2000)
-    trained = gan.train(config, demo, [3, 4])  # the same machine: the same numbers exactly
+    # the same machine, seeds and thread count as imitate's: the same numbers exactly
+    trained = gan.train(config, demo, [3, 4], threads=min(cores(), 2))
     for k, seed in enumerate([3, 4]):
         saved = imitation.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
         with torch.no_grad():

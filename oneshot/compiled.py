@@ -1,0 +1,65 @@
+"""One update as one compiled function, or the same function run eagerly (appendix).
+
+``torch.compile`` traces a function of tensors once per input shape and
+replaces it with generated C++ kernels (inductor, built with the machine's
+gcc): the element-wise work between two products becomes one loop, and the
+Python dispatch of each operation disappears.  Compiling costs seconds, the
+first time tens of them; inductor keeps what it built in an on-disk cache, so
+a second run of the same shapes compiles in a few.  :class:`Update` holds
+both forms: the compiled one for every full batch, and the plain Python one
+for a run too short to repay the compilation, for the last batch of a budget
+(a new shape would mean a second compilation), and where compiling fails (no
+C++ compiler, an unsupported platform), which it reports in one line.
+"""
+
+import sys
+import time
+from collections.abc import Callable
+
+import torch
+
+COMPILE_FROM = 5_000_000
+"""Samples per seed from which a run compiles its update by default: below, a
+compilation from scratch would take longer than it saves (its seconds, and the
+fast path's speed, are in the report of ``python -m oneshot bench gan``)."""
+
+_warned = False
+
+
+class Update:
+    """``function``, compiled when ``compile`` is true; :attr:`compile_seconds` records the cost."""
+
+    def __init__(self, function: Callable, compile: bool):
+        self.eager = function
+        # cpp_wrapper: the generated code calls its kernels from C++, not Python, which
+        # halves the overhead left per call (one update of 400 samples is a millisecond)
+        self.compiled = (torch.compile(function, fullgraph=True, dynamic=False,
+                                       options={"cpp_wrapper": True}) if compile else None)
+        self.compile_seconds = 0.0
+        self._first = True
+
+    def __call__(self, *args: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        if self.compiled is None:
+            return self.eager(*args)
+        if not self._first:
+            return self.compiled(*args)
+        # the first call compiles; the function is pure, so on failure run it again eagerly
+        start = time.perf_counter()
+        self._first = False
+        try:
+            outputs = self.compiled(*args)
+        except Exception as error:  # any failure of the compiler stack: its types vary by version
+            self.compiled = None
+            _warn_once(error)
+            return self.eager(*args)
+        self.compile_seconds = time.perf_counter() - start
+        return outputs
+
+
+def _warn_once(error: Exception) -> None:
+    global _warned
+    if not _warned:
+        reason = str(error).strip().splitlines()[0][:160] if str(error).strip() else ""
+        print(f"oneshot: torch.compile is unavailable here ({type(error).__name__}: {reason}); "
+              "training eagerly, about 3 times slower", file=sys.stderr)
+        _warned = True

@@ -1,0 +1,147 @@
+"""The fast trainers' parts against the plain ones: gradients, Adam, the compiled update."""
+
+import os
+import shutil
+
+import pytest
+import torch
+import torch._dynamo
+import torch._inductor.config
+from torch import nn
+
+from oneshot import batched, bc, gan
+from oneshot.compiled import Update
+from oneshot.nets import mlp
+
+
+def _networks(sizes, count):
+    torch.manual_seed(0)
+    return [mlp(list(sizes)) for _ in range(count)]
+
+
+def test_the_stack_round_trips_the_networks_weights():
+    stack = batched.Stack((3, 32, 32, 2))
+    networks = _networks(stack.sizes, 3)
+    flat = stack.stack(networks)
+    assert flat.shape == (3, stack.count) == (3, 3 * 32 + 32 + 32 * 32 + 32 + 32 * 2 + 2)
+    for network, weights in zip(networks, stack.state_dicts(flat), strict=True):
+        assert all(torch.equal(network.state_dict()[name], weights[name]) for name in weights)
+
+
+def test_forward_and_the_hand_written_backward_agree_with_autograd():
+    stack = batched.Stack((4, 32, 32, 1))
+    networks = _networks(stack.sizes, 2)
+    flat = stack.stack(networks)
+    x = torch.randn(2, 50, 4)
+    outputs = batched.forward(stack.layers(flat), x)
+    grad_output = torch.randn(2, 50, 1)
+    grad, grad_input = batched.backward(stack.layers(flat), outputs, grad_output)
+    for k, network in enumerate(networks):
+        x_k = x[k].clone().requires_grad_()
+        out = network(x_k)
+        assert torch.allclose(out, outputs[-1][k], atol=1e-6)
+        (out * grad_output[k]).sum().backward()
+        # the network's own gradients, laid out as the stack lays out weights
+        for m in network:
+            if isinstance(m, nn.Linear):
+                m.weight.data, m.bias.data = m.weight.grad, m.bias.grad
+        expected = stack.stack([network])[0]
+        assert torch.allclose(grad[k], expected, atol=1e-5)
+        assert torch.allclose(grad_input[k], x_k.grad, atol=1e-6)
+    _, only_input = batched.backward(stack.layers(flat), outputs, grad_output, weights=False)
+    assert torch.equal(only_input, grad_input)
+
+
+def _adam_runs(learning_rate: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """A thousand steps of batched.adam at ``learning_rate``, and of torch.optim.Adam at 3e-4."""
+    torch.manual_seed(1)
+    weights = torch.randn(1, 20)
+    parameter = nn.Parameter(weights[0].clone())
+    optimizer = torch.optim.Adam([parameter], lr=3e-4)
+    moments = torch.zeros(2, 1, 20)
+    for step in range(1, 1001):
+        grad = torch.randn(1, 20)
+        parameter.grad = grad[0].clone()
+        optimizer.step()
+        weights, moments = batched.adam(weights, grad, moments,
+                                        torch.tensor(step, dtype=torch.float64), learning_rate)
+    return weights[0], parameter.detach()
+
+
+def test_adam_follows_torch_optim_adam_over_a_thousand_steps():
+    assert torch.allclose(*_adam_runs(3e-4), atol=1e-6)
+    assert not torch.allclose(*_adam_runs(3.3e-4), atol=1e-6)
+
+
+def test_the_fast_tanh_is_tanh():
+    x = torch.linspace(-100, 100, 200_001)
+    assert (batched.tanh(x) - torch.tanh(x)).abs().max() < 3e-7
+
+
+@pytest.fixture
+def compiler() -> None:
+    """A C++ compiler for inductor; without one, skipped (failed under ONESHOT_REQUIRE_COMPILER)."""
+    if not any(shutil.which(name) for name in ("g++", "c++", "clang++")):
+        message = ("no C++ compiler: torch.compile cannot build the fast update here "
+                   "(apt-get install -y g++); the fallback test covers this machine")
+        if os.environ.get("ONESHOT_REQUIRE_COMPILER"):
+            pytest.fail(message, pytrace=False)
+        pytest.skip(message)
+
+
+def _max_difference(first: dict, second: dict) -> float:
+    return max((first[name] - second[name]).abs().max().item() for name in first)
+
+
+def test_the_compiled_update_follows_the_plain_trainer(compiler, cartpole_demo, pendulum_demo):
+    """One compilation per environment (tens of seconds cold): Gumbel CartPole, and Pendulum."""
+    for demo in (cartpole_demo, pendulum_demo):
+        config = gan.default_config(demo.env_id, samples=4_037, window=10, windows_per_update=4)
+        fast = gan.train(config, demo, [3, 4], compile=True)
+        plain = gan.train_plain(config, demo, seed=4)
+        assert fast.compile_seconds > 0  # it did compile, here or from inductor's cache
+        for name in ("generators", "discriminators"):
+            assert _max_difference(getattr(plain, name)[0], getattr(fast, name)[1]) < 1e-5
+        for plain_point, fast_point in zip(plain.curves, fast.curves, strict=True):
+            assert abs(plain_point["d_loss"][0] - fast_point["d_loss"][1]) < 1e-5
+
+
+def test_compiled_bc_follows_the_plain_one(compiler, pendulum_demo):
+    config = bc.default_config("Pendulum-v1", samples=4_037, window=10, windows_per_update=4)
+    fast = bc.train(config, pendulum_demo, [5, 6], compile=True)
+    assert fast.compile_seconds > 0
+    assert _max_difference(bc.train_plain(config, pendulum_demo, 5).generators[0],
+                           fast.generators[0]) < 1e-5
+
+
+def test_without_a_compiler_training_falls_back_to_eager_with_one_line(
+        capfd, monkeypatch, cartpole_demo):
+    torch._dynamo.reset()  # no compiled code of an earlier test may be reused
+    monkeypatch.setattr(torch._inductor.config.cpp, "cxx", ("/nonexistent/g++",))
+    config = gan.default_config("CartPole-v1", samples=2_037, window=10, windows_per_update=4)
+    fallen = gan.train(config, cartpole_demo, [0], compile=True)
+    again = gan.train(config, cartpole_demo, [0], compile=True)
+    lines = [line for line in capfd.readouterr().err.splitlines() if line.startswith("oneshot:")]
+    assert len(lines) == 1 and "training eagerly" in lines[0] and "C++ compiler" in lines[0]
+    eager = gan.train(config, cartpole_demo, [0], compile=False)
+    for result in (fallen, again):
+        assert result.compile_seconds == 0
+        assert _max_difference(result.generators[0], eager.generators[0]) == 0
+    torch._dynamo.reset()
+
+
+def test_a_failing_update_still_fails_after_the_fallback():
+    """The fallback reruns the update eagerly, so an error of the update itself surfaces."""
+    def broken(x):
+        return x @ torch.ones(3, 3)
+
+    with pytest.raises(RuntimeError, match="cannot be multiplied"):
+        Update(broken, compile=True)(torch.ones(2, 2))
+
+
+def test_two_threads_repeat_exactly(cartpole_demo):
+    config = gan.default_config("CartPole-v1", samples=4_000)
+    first, second = (gan.train(config, cartpole_demo, [1, 2], threads=2) for _ in range(2))
+    assert first.curves == second.curves
+    assert _max_difference(first.generators[1], second.generators[1]) == 0
+    torch.set_num_threads(1)
