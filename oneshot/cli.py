@@ -403,14 +403,17 @@ def _run_bench(args: argparse.Namespace) -> dict:
         return report
     report = bench.bench_gan(repeats=args.repeats, samples=args.samples, progress=True)
     for env_id, entry in report["environments"].items():
-        row = entry["median"]
-        print(f"{env_id}: one seed {row['one_seed_seconds']} s, five seeds "
-              f"{row['five_seeds_seconds']} s for "
-              f"{args.samples:.0e} samples each; plain trainer "
-              f"{row['plain_samples_per_second']} samples/s = {row['plain_seconds_extrapolated']} "
-              f"s (extrapolated); speed-up x{row['speedup_one_seed_vs_plain']} (one seed), "
-              f"x{row['speedup_five_seeds_vs_five_plain']} (five); return over five seeds "
-              f"{row['five_seeds_eval_mean']} (paper {bench.GAN_TARGETS[env_id]})")
+        row, quality = entry["median"], entry["quality"]
+        missed = [name for name, met in row["meets"].items() if not met]
+        print(f"{env_id}, {args.samples:.0e} samples per seed: plain loop "
+              f"{row['plain_loop_seconds_extrapolated']} s, plain trainer "
+              f"{row['plain_trainer_seconds_extrapolated']} s (both extrapolated); fast, one "
+              f"seed {row['one_seed_seconds']} s ({row['one_seed_compile_seconds']} s "
+              f"compiling, {row['cold_compile_seconds']} s with an empty cache), "
+              f"x{row['speedup_vs_plain_loop']} the plain loop; five seeds "
+              f"{row['five_seeds_seconds']} s, x{row['five_over_one_seed']} one seed; returns "
+              f"fast {quality['fast_mean']}, plain {quality['plain_mean']}; "
+              + (f"MISSES {', '.join(missed)}" if missed else "meets every target"))
     return report
 
 
