@@ -16,5 +16,6 @@ parts:
       - file: book/06_beyond
   - caption: Back matter
     chapters:
+      - file: book/appendix
       - file: book/api
       - file: book/references
