@@ -27,7 +27,7 @@ _warned = False
 
 
 class Update:
-    """``function``, compiled when ``compile`` is true; :attr:`compile_seconds` records the cost."""
+    """``function``, compiled when ``compile`` is true; ``compile_seconds`` records the cost."""
 
     def __init__(self, function: Callable, compile: bool):
         self.eager = function
