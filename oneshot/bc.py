@@ -131,8 +131,7 @@ def train(config: BCConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
         size = min(config.batch_size, config.samples - samples)
         t = torch.stack([b.next(size) for b in batches])
         step = torch.tensor(updates + 1, dtype=torch.float64)
-        run = update if size == config.batch_size else update.eager  # a short batch: no new shape
-        g, moments, totals = run(g, moments, step, totals, t)
+        g, moments, totals = update(g, moments, step, totals, t)
         samples += size
         updates, pending = updates + 1, pending + 1
         if curves.due(samples):

@@ -27,7 +27,11 @@ _warned = False
 
 
 class Update:
-    """``function``, compiled when ``compile`` is true; ``compile_seconds`` records the cost."""
+    """``function``, compiled when ``compile`` is true; ``compile_seconds`` records the cost.
+
+    Only calls with the first call's shapes run compiled; any other (the
+    budget's short last batch) runs eagerly, so that a run compiles once.
+    """
 
     def __init__(self, function: Callable, compile: bool):
         self.eager = function
@@ -36,16 +40,17 @@ class Update:
         self.compiled = (torch.compile(function, fullgraph=True, dynamic=False,
                                        options={"cpp_wrapper": True}) if compile else None)
         self.compile_seconds = 0.0
-        self._first = True
+        self._shapes: list[torch.Size] | None = None
 
     def __call__(self, *args: torch.Tensor) -> tuple[torch.Tensor, ...]:
         if self.compiled is None:
             return self.eager(*args)
-        if not self._first:
-            return self.compiled(*args)
+        shapes = [arg.shape for arg in args]
+        if self._shapes is not None:
+            return (self.compiled if shapes == self._shapes else self.eager)(*args)
         # the first call compiles; the function is pure, so on failure run it again eagerly
         start = time.perf_counter()
-        self._first = False
+        self._shapes = shapes
         try:
             outputs = self.compiled(*args)
         except Exception as error:  # any failure of the compiler stack: its types vary by version

@@ -271,9 +271,8 @@ def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
         uniform = (torch.stack([torch.rand((size, spaces.act_dim), generator=n) for n in noise])
                    if gumbel else torch.zeros(()))
         step = torch.tensor(updates + 1, dtype=torch.float64)
-        run = update if size == config.batch_size else update.eager  # a short batch: no new shape
-        g, d, g_moments, d_moments, totals = run(g, d, g_moments, d_moments, step, totals, t,
-                                                 uniform)
+        g, d, g_moments, d_moments, totals = update(g, d, g_moments, d_moments, step, totals,
+                                                    t, uniform)
         result.samples += size
         updates, pending = updates + 1, pending + 1
         if curves.due(result.samples):  # the loss records are read only here
