@@ -16,6 +16,7 @@ figures and the command line.
 ``symmetry``    mirror images of a demonstration (ch. 6)
 (helpers)       ``nets``, ``batched``, ``compiled``, ``checkpoints``, ``files``,
                 ``shipped``, ``provenance``, ``errors``
+``sweeps``      the one resumable runner of units of work, local or on Ray
 *algorithms*
 ``trpo``        the TRPO expert (ch. 2), and GAIL's policy learner (ch. 6)
 ``imitation``   what every imitator shares: data, windows, G as a policy (ch. 3 to 6)

@@ -108,13 +108,10 @@ def _add_expert(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_expert(args: argparse.Namespace) -> dict:
-    from oneshot import trpo
-    from oneshot.evaluate import evaluate
+    from oneshot.methods import train_expert
 
-    budget = {"total_steps": args.steps} if args.steps else {}
-    config = trpo.default_config(args.env, seed=args.seed, **budget)
-    result = trpo.train(config, progress=True)
-    evaluation = evaluate(args.env, result.policy(), progress=True)
+    result, evaluation = train_expert(args.env, args.seed, args.steps, args.out / "expert.pt",
+                                      {"command": args.command_line}, progress=True)
     summary = {
         "env": args.env, "seed": args.seed, "steps": result.steps,
         "seconds": round(result.seconds, 2),
@@ -122,7 +119,6 @@ def _run_expert(args: argparse.Namespace) -> dict:
         "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
         "eval_std": evaluation.std, "command": args.command_line,
     }
-    trpo.save_expert(result, args.out / "expert.pt", {"command": args.command_line})
     write_json(args.out / "curve.json", result.curve)
     write_json(args.out / "summary.json", summary)
     print(f"{args.env}: {result.steps} steps in {result.seconds:.1f} s; deterministic return "
@@ -178,13 +174,23 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=_count(MAX_SAMPLES),
                         help=f"iterations per seed (default: {defaults.samples:.0e})")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
-                        help="train K seeds, SEED .. SEED+K-1, as one batched computation "
-                        "on all the machine's cores (default: 1)")
+                        help="train K seeds, SEED .. SEED+K-1, in one batched computation per "
+                        "executor slot (default: 1)")
     parser.add_argument("--seed", type=_seed, required=True, help="first training seed")
     parser.add_argument("--out", type=Path, required=True, help="folder for the policies")
     parser.add_argument("--mirror", action="store_true",
                         help="add the demonstration's mirror image (chapter 6)")
-    parser.add_argument("--overwrite", action="store_true", help="replace existing policies")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the policies of a finished run")
+    _add_executor(parser)
+
+
+def _add_executor(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--executor", choices=["local", "ray"], default="local",
+                        help="where the units of work run: this machine's cores, or a Ray "
+                        "cluster (default: %(default)s)")
+    parser.add_argument("--address", help="with --executor ray: the cluster's address, "
+                        "e.g. 10.0.0.5:6379 (default: start Ray on this machine)")
 
 
 def _demonstration(args: argparse.Namespace) -> tuple[Path, "Demonstration"]:
@@ -197,36 +203,70 @@ def _demonstration(args: argparse.Namespace) -> tuple[Path, "Demonstration"]:
 
 
 def _run_imitate(args: argparse.Namespace) -> dict:
-    from dataclasses import asdict
+    import time
 
-    from oneshot import methods
-    from oneshot.provenance import cores
+    import numpy as np
+
+    from oneshot import methods, sweeps
 
     if args.seed + args.seeds > 2**32:
         raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
     demo_path, demo = _demonstration(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
-    seeds = list(range(args.seed, args.seed + args.seeds))
-    policies = [args.out / f"policy_seed{seed}.pt" for seed in seeds]
     method = args.method + ("+mirror" if args.mirror else "")
-    result = methods.imitate(method, args.env, [demo], seeds, overrides, policies,
-                             {"command": args.command_line, "demo": str(demo_path)},
-                             progress=True, threads=min(cores(), len(seeds)))
-    training = result.seconds - result.compile_seconds
-    summary = {
-        "env": args.env, "method": args.method, "seeds": seeds, "samples": result.samples,
-        "seconds": round(result.seconds, 2), "compile_seconds": round(result.compile_seconds, 2),
-        "training_seconds": round(training, 2),
-        "samples_per_second": round(result.samples * len(seeds) / training),
-        "config": asdict(result.config), "demo": str(demo_path), "mirror": args.mirror,
-        "policies": [str(path) for path in policies], "command": args.command_line,
-    }
-    write_json(args.out / "curves.json", result.curves)
-    write_json(args.out / "summary.json", summary)
-    compiling = f" ({result.compile_seconds:.1f} s compiling)" if result.compile_seconds else ""
-    print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {result.samples} samples in "
-          f"{result.seconds:.1f} s{compiling}; policies in {args.out}")
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    outputs = [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
+    inputs = {"demos": [demo], "provenance": {"command": args.command_line,
+                                              "demo": str(demo_path)}}
+    start = time.perf_counter()
+    with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
+                      progress=True) as sweep:
+        if (args.out / outputs[-1]).exists() and not args.overwrite:
+            raise OneshotError(f"{args.out / outputs[-1]} exists; pass --overwrite to replace it")
+        for name in outputs:
+            check_replaceable(args.out / name)
+        # as many batched groups of seeds as the executor runs units at once
+        groups = [group.tolist() for group in
+                  np.array_split(seeds, min(len(seeds), sweep.slots))]
+        units = [sweeps.Unit(
+            f"units/seeds{group[0]}-{group[-1]}", methods.imitation_task,
+            {"env": args.env, "method": method, "seeds": group, "settings": overrides,
+             "config": methods.imitation_config(method, args.env, overrides), "episodes": 0,
+             "policies": [f"policy_seed{seed}.pt" for seed in group], "demo": demo.digest()},
+            lambda: inputs) for group in groups]
+        _refuse_other_groups(args.out, units)
+        if args.overwrite:
+            sweep.forget(units)
+        records = list(sweep.run(units, desc="imitate").values())
+        seconds = sum(record["seconds"] for record in records)
+        compiling = sum(record["compile_seconds"] for record in records)
+        samples = records[0]["samples"]
+        summary = {
+            "env": args.env, "method": args.method, "seeds": seeds, "samples": samples,
+            "seconds": round(seconds, 2), "compile_seconds": round(compiling, 2),
+            "training_seconds": round(seconds - compiling, 2),
+            "samples_per_second": round(samples * len(seeds) / (seconds - compiling)),
+            "wall_seconds": round(time.perf_counter() - start, 2), "units": len(units),
+            "config": records[0]["config"], "demo": str(demo_path), "mirror": args.mirror,
+            "policies": [str(args.out / name) for name in outputs[:-2]],
+            "command": args.command_line,
+        }
+        write_json(args.out / "curves.json", [c for record in records for c in record["curves"]])
+        write_json(args.out / "summary.json", summary)
+    compiled = f", {compiling:.1f} s of it compiling" if compiling else ""
+    print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {samples} samples in "
+          f"{seconds:.1f} s of training in {len(units)} unit(s){compiled}; policies in {args.out}")
     return summary
+
+
+def _refuse_other_groups(out: Path, units: list) -> None:
+    """A folder holding seed groups of another split (another executor's slots) is refused."""
+    planned = {f"{unit.name.split('/')[-1]}.json" for unit in units}
+    others = sorted(path.name for path in (out / "units").glob("seeds*.json")
+                    if path.name not in planned)
+    if others:
+        raise OneshotError(f"{out / 'units'} holds seed groups of another split ({others[0]}): "
+                           "resume with the same executor, or use another --out")
 
 
 # --- gail -----------------------------------------------------------------------
@@ -246,16 +286,15 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_gail(args: argparse.Namespace) -> dict:
-    from oneshot import gail
-    from oneshot.evaluate import evaluate
+    from oneshot.methods import train_gail
     from oneshot.symmetry import augment, mirror
 
     demo_path, demo = _demonstration(args)
     demos = augment([demo], mirror(args.env)) if args.mirror else [demo]
-    budget = {"total_steps": args.steps} if args.steps else {}
-    config = gail.default_config(args.env, seed=args.seed, **budget)
-    result = gail.train(config, demos, progress=True)
-    evaluation = evaluate(args.env, result.policy(), progress=True)
+    result, evaluation = train_gail(args.env, demos, args.seed, args.steps,
+                                    args.out / "policy.pt",
+                                    {"command": args.command_line, "demo": str(demo_path)},
+                                    progress=True)
     agent = result.agent
     summary = {
         "env": args.env, "seed": args.seed, "steps": agent.steps,
@@ -263,8 +302,6 @@ def _run_gail(args: argparse.Namespace) -> dict:
         "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
         "eval_std": evaluation.std, "command": args.command_line,
     }
-    gail.save_policy(result, args.out / "policy.pt",
-                     {"command": args.command_line, "demo": str(demo_path)})
     write_json(args.out / "curve.json", agent.curve)
     write_json(args.out / "summary.json", summary)
     print(f"{args.env} GAIL: {agent.steps} steps in {agent.seconds:.1f} s; deterministic "
@@ -287,16 +324,17 @@ def _add_reproduce(parser: argparse.ArgumentParser) -> None:
                         help="environment (repeatable; default: both)")
     parser.add_argument("--retrain-expert", action="store_true",
                         help="train a new TRPO expert and demonstration instead of the shipped")
+    _add_executor(parser)
 
 
 def _run_reproduce(args: argparse.Namespace) -> dict:
-    from oneshot import reproduce
+    from oneshot import reproduce, sweeps
 
     budget = reproduce.QUICK if args.quick else reproduce.FULL
     out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
     envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
     results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
-                            progress=True)
+                            progress=True, executor=sweeps.executor(args.executor, args.address))
     print((out / "table1.md").read_text() + "\n" + (out / "table2.md").read_text())
     print(f"results in {out / 'results.json'}")
     return {"out": str(out), "quick": budget.quick,
@@ -316,18 +354,27 @@ def _add_study(parser: argparse.ArgumentParser) -> None:
                         help="folder of per-variant results; an unfinished study resumes")
     parser.add_argument("--env", action="append", choices=list(VARIANTS),
                         help="environment to study (repeatable; default: all)")
-    parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=5,
-                        help="training seeds per variant (default: %(default)s)")
+    parser.add_argument("--seeds", type=_count(MAX_SEEDS),
+                        help="training seeds per variant (default: 5, or 2 with --quick)")
     parser.add_argument("--part", choices=["defaults", "ablations"], default="defaults",
                         help="chapter 4's study of the defaults, or chapter 6's ablations "
                              "(default: %(default)s)")
+    parser.add_argument("--quick", action="store_true", help="the same pipeline at a small "
+                        "budget (iterations / 500, 5 episodes), for trying a cluster")
+    _add_executor(parser)
 
 
 def _run_study(args: argparse.Namespace) -> dict:
-    from oneshot.study import VARIANTS, run_study
+    from dataclasses import replace
 
-    rows = run_study(args.out, args.env or list(VARIANTS), seeds=args.seeds, part=args.part,
-                     progress=True)
+    from oneshot import sweeps
+    from oneshot.study import FULL_BUDGET, QUICK_BUDGET, VARIANTS, run_study
+
+    budget = QUICK_BUDGET if args.quick else FULL_BUDGET
+    if args.seeds:
+        budget = replace(budget, seeds=args.seeds)
+    rows = run_study(args.out, args.env or list(VARIANTS), part=args.part, budget=budget,
+                     executor=sweeps.executor(args.executor, args.address), progress=True)
     for env_id, env_rows in rows.items():
         for row in env_rows:
             print(f"{env_id:12s} {row['name']:38s} mean {row['mean']:8.2f} "
@@ -346,6 +393,8 @@ def _add_execute(parser: argparse.ArgumentParser) -> None:
 def _run_execute(args: argparse.Namespace) -> dict:
     import subprocess
 
+    from oneshot.sweeps import die_with_parent
+
     for notebook in args.notebooks:
         if notebook.suffix != ".ipynb" or not notebook.is_file():
             raise OneshotError(f"{notebook} is not a notebook file")
@@ -353,22 +402,12 @@ def _run_execute(args: argparse.Namespace) -> dict:
         command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
                    "--inplace", "--ExecutePreprocessor.timeout=900", str(notebook)]
         run = subprocess.run(command, capture_output=True, text=True,
-                             preexec_fn=_die_with_parent)
+                             preexec_fn=die_with_parent)
         if run.returncode != 0:
             raise OneshotError(f"{notebook} failed to execute ({_last_error(run.stderr)}); "
                                "its file is unchanged")
         print(f"executed {notebook}")
     return {"executed": [str(n) for n in args.notebooks]}
-
-
-def _die_with_parent() -> None:
-    """In a child process: ask Linux to end it when the parent dies, even by SIGKILL."""
-    import contextlib
-    import ctypes
-    import signal
-
-    with contextlib.suppress(OSError, AttributeError):  # not Linux: it may outlive its parent
-        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # 1 is PR_SET_PDEATHSIG
 
 
 def _last_error(stderr: str) -> str:
@@ -431,12 +470,12 @@ def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterato
 
 def _outputs(args: argparse.Namespace) -> list[str]:
     """The files a one-run subcommand writes into --out, the one written last at the end."""
-    if args.command == "imitate":
-        seeds = range(args.seed, args.seed + args.seeds)
-        return [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
     return [{"expert": "expert.pt", "gail": "policy.pt"}[args.command], "curve.json",
             "summary.json"]
-RESUMABLE = ("reproduce", "study")
+
+
+RESUMABLE = ("reproduce", "study", "imitate")
+"""The commands that run through ``oneshot.sweeps`` and resume where they stopped."""
 
 
 # --- the table of subcommands -------------------------------------------------
@@ -480,7 +519,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.command_line = "python -m oneshot " + shlex.join(argv)
     try:
-        if args.command in ("expert", "imitate", "gail"):
+        if args.command in ("expert", "gail"):
             with _output_folder(args.out, _outputs(args), args.overwrite):
                 summary = args.run(args)
         else:

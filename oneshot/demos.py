@@ -12,6 +12,7 @@ every key, shape, dtype and value against the environment's spaces before
 anything uses them, and says in one sentence what is wrong.
 """
 
+import hashlib
 import json
 import zipfile
 import zlib
@@ -59,6 +60,14 @@ class Demonstration:
     def total_return(self) -> float:
         """The expert's cumulative reward over the episode."""
         return float(self.rewards.sum())
+
+    def digest(self) -> str:
+        """SHA-256 of the arrays: what a unit of work's key knows of its data
+        (``oneshot.sweeps``)."""
+        digest = hashlib.sha256()
+        for array in (self.observations, self.actions, self.rewards):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        return digest.hexdigest()
 
     def save(self, path: str | Path) -> None:
         """Write the demonstration to ``path`` (``.npz``), atomically."""

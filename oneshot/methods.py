@@ -6,19 +6,27 @@ checkpoint, and the experiments (``study``, ``reproduce``) and the command
 line ask here.
 
 - :func:`imitate` trains the GAN or BC from several seeds and, if asked,
-  saves every seed's policy: the one "train and save" of the package.
+  saves every seed's policy; :func:`train_expert` and :func:`train_gail` train,
+  evaluate and save a TRPO expert and a GAIL policy.  These are the package's
+  only "train and save", for the command line and the sweeps alike;
+- :func:`imitation_task`, :func:`expert_task` and :func:`gail_task` are the same
+  as units of work for ``oneshot.sweeps``, which runs them in a worker's folder;
 - :func:`load_policy` turns a name (``random``, ``expert``) or a checkpoint
   file of any kind into a policy.
 """
 
+import json
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 
 from oneshot import bc, gail, gan, imitation, shipped, trpo
 from oneshot.checkpoints import read_checkpoint
-from oneshot.demos import Demonstration
+from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
+from oneshot.evaluate import EPISODES, Evaluation, evaluate
 from oneshot.policies import Policy, RandomPolicy
+from oneshot.sweeps import Worker
 from oneshot.symmetry import augment, mirror
 
 IMITATORS = {"gan": gan, "bc": bc}
@@ -28,6 +36,20 @@ IMITATORS = {"gan": gan, "bc": bc}
 CHECKPOINT_LOADERS = {"trpo": trpo.load_expert, "generator": imitation.load_policy,
                       "gail": gail.load_policy}
 """Which loader reads a checkpoint of each kind (``oneshot.checkpoints``)."""
+
+
+def _imitator(method: str):
+    trainer, _, ingredient = method.partition("+")
+    if trainer not in IMITATORS or ingredient not in ("", "mirror"):
+        raise OneshotError(f"unknown imitation method {method!r} (gan or bc, with +mirror)")
+    return IMITATORS[trainer], bool(ingredient)
+
+
+def imitation_config(method: str, env_id: str, settings: dict | None = None) -> dict:
+    """Every setting of ``method`` on ``env_id`` with ``settings`` applied, as JSON: what a
+    unit of work's key holds, so that a changed default is never mixed in."""
+    module, _ = _imitator(method)
+    return json.loads(json.dumps(asdict(module.default_config(env_id, **(settings or {})))))
 
 
 def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Sequence[int],
@@ -42,16 +64,90 @@ def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Seq
     is saved to ``policy_files[k]``, recording ``method`` and ``provenance``.
     ``threads``: torch's thread count for the run.
     """
-    trainer, _, ingredient = method.partition("+")
-    if trainer not in IMITATORS or ingredient not in ("", "mirror"):
-        raise OneshotError(f"unknown imitation method {method!r} (gan or bc, with +mirror)")
-    module = IMITATORS[trainer]
+    module, mirrored = _imitator(method)
     config = module.default_config(env_id, **(settings or {}))
-    data = augment(list(demos), mirror(env_id)) if ingredient else list(demos)
+    data = augment(list(demos), mirror(env_id)) if mirrored else list(demos)
     result = module.train(config, data, list(seeds), progress=progress, threads=threads)
     if policy_files is not None:
         imitation.save_policies(result, method, policy_files, provenance or {})
     return result
+
+
+def train_expert(env_id: str, seed: int, steps: int | None, expert_file: Path,
+                 provenance: dict, episodes: int = EPISODES, progress: bool = False
+                 ) -> tuple[trpo.TRPOResult, Evaluation]:
+    """Train a TRPO expert (chapter 2) for ``steps`` (None: the tuned budget), evaluate its
+    deterministic policy over ``episodes`` episodes, and save it to ``expert_file``."""
+    budget = {} if steps is None else {"total_steps": steps}
+    result = trpo.train(trpo.default_config(env_id, seed=seed, **budget), progress=progress)
+    evaluation = evaluate(env_id, result.policy(), episodes=episodes, progress=progress)
+    trpo.save_expert(result, expert_file, provenance)
+    return result, evaluation
+
+
+def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: int | None,
+               policy_file: Path, provenance: dict, episodes: int = EPISODES,
+               progress: bool = False) -> tuple[gail.GAILResult, Evaluation]:
+    """Imitate ``demos`` by GAIL (chapter 6) for ``steps`` environment steps (None: the
+    tuned budget), evaluate the policy over ``episodes`` episodes, and save it."""
+    budget = {} if steps is None else {"total_steps": steps}
+    result = gail.train(gail.default_config(env_id, seed=seed, **budget), list(demos),
+                        progress=progress)
+    evaluation = evaluate(env_id, result.policy(), episodes=episodes, progress=progress)
+    gail.save_policy(result, policy_file, provenance)
+    return result, evaluation
+
+
+# --- the same, as units of work (oneshot.sweeps) ---------------------------------------
+
+
+def imitation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """A unit: :func:`imitate` ``settings['method']`` from ``settings['seeds']`` on
+    ``inputs['demos']``, each seed's policy saved to its path in ``settings['policies']``,
+    then evaluated over ``settings['episodes']`` episodes (none when 0)."""
+    env_id, seeds = settings["env"], settings["seeds"]
+    files = [worker.folder / path for path in settings["policies"]]
+    result = imitate(settings["method"], env_id, inputs["demos"], seeds, settings["settings"],
+                     files, inputs.get("provenance", {}), progress=worker.progress,
+                     threads=min(worker.threads, len(seeds)))
+    returns = [evaluate(env_id, result.policy(k), episodes=settings["episodes"]).returns.tolist()
+               for k in range(len(seeds))] if settings["episodes"] else []
+    return {"method": settings["method"], "seeds": seeds, "samples": result.samples,
+            "seconds": result.seconds, "compile_seconds": result.compile_seconds,
+            "config": asdict(result.config), "curves": result.curves, "returns": returns}
+
+
+def expert_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """A unit: :func:`train_expert` into ``experts/ENV/expert.pt``, then its demonstration
+    from ``reset(seed=settings['demo_seed'])`` into ``demos/ENV.npz``."""
+    env_id = settings["env"]
+    expert_file = worker.folder / "experts" / env_id / "expert.pt"
+    result, evaluation = train_expert(env_id, settings["seed"], settings["steps"], expert_file,
+                                      inputs.get("provenance", {}), settings["episodes"],
+                                      worker.progress)
+    demo = record_demonstration(env_id, result.policy(), settings["demo_seed"],
+                                {"policy": f"TRPO expert {expert_file.name} of this unit"})
+    demo.save(worker.folder / "demos" / f"{env_id}.npz")
+    return {"steps": result.steps, "seconds": result.seconds, "curve": result.curve,
+            "demo_seed": demo.seed, "demo_return": demo.total_return, **_scores(evaluation)}
+
+
+def gail_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """A unit: :func:`train_gail` from ``settings['seed']`` into ``settings['policy']``."""
+    result, evaluation = train_gail(settings["env"], inputs["demos"], settings["seed"],
+                                    settings["steps"], worker.folder / settings["policy"],
+                                    inputs.get("provenance", {}), settings["episodes"],
+                                    worker.progress)
+    return {"method": "gail", "seed": settings["seed"], "steps": result.agent.steps,
+            "seconds": result.agent.seconds, "config": asdict(result.config),
+            "curve": result.agent.curve, **_scores(evaluation)}
+
+
+def _scores(evaluation: Evaluation) -> dict:
+    """An evaluation's summary, its seed named so that it is not taken for a training seed."""
+    summary = evaluation.summary()
+    summary["evaluation_seed"] = summary.pop("seed")
+    return summary
 
 
 def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:

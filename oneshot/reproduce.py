@@ -10,29 +10,32 @@ For TRPO an iteration is one environment step; 10^7 of them do not fit the
 time budget, so a shorter run is timed and extrapolated linearly, and the
 table says so and shows the measured throughput.
 
-Every unit of work (an expert, one method's training, one policy's
-evaluation, one timing run) is a JSON file under ``out/units`` written
-atomically when it finishes.  Started again with the same arguments, the
-run skips what is done; with other arguments, it refuses to mix them in.
+Every unit of work (the expert, one method's training and its evaluations,
+one GAIL seed, one timing run) is a unit of ``oneshot.sweeps``: its record is
+``out/units/NAME.json``, written when it finishes, and a run started again
+with the same arguments skips what is done.  The units run in three stages:
+a retrained expert first (the others learn from its demonstration), then
+the trainings, then the timing runs, one at a time, so that no other unit
+shares the machine with a run being timed.
 """
 
 import csv
+import hashlib
 import json
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
-from oneshot import gail, gan, methods, paper, shipped, trpo
-from oneshot.demos import Demonstration, record_demonstration
+from oneshot import gan, methods, paper, shipped, trpo
+from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate, return_statistics
-from oneshot.files import atomic_path, claim_folder, write_json
+from oneshot.files import atomic_path, write_json
 from oneshot.policies import Policy
 from oneshot.provenance import run_record
+from oneshot.sweeps import Executor, Sweep, Unit, Worker, read_record
 
 ENVIRONMENTS = paper.ENVIRONMENTS
 PAPER_METHODS = ("trpo", "gan", "bc")
@@ -40,6 +43,8 @@ PAPER_METHODS = ("trpo", "gan", "bc")
 BEYOND_METHODS = ("gan+mirror", "bc+mirror", "gail")
 """Chapter 6's rows: the same trainers on the demonstration plus its mirror image, and GAIL."""
 METHODS = PAPER_METHODS + BEYOND_METHODS
+IMITATORS = ("gan", "bc", "gan+mirror", "bc+mirror")
+"""The rows trained by ``oneshot.methods.imitate``, all seeds of a row in one unit."""
 SCHEMA = "oneshot-reproduction/2"
 
 
@@ -73,164 +78,137 @@ QUICK = Budget(samples=200_000, seeds=2, episodes=20, timing_runs=2,
 
 
 def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
-        retrain_expert: bool = False, command: str = "", progress: bool = False) -> dict:
-    """Run (or resume) the protocol into ``out``; returns the results (see :func:`summarise`).
+        retrain_expert: bool = False, command: str = "", progress: bool = False,
+        executor: Executor | None = None) -> dict:
+    """Run (or resume) the protocol into ``out`` on ``executor`` (this machine's cores by
+    default); returns the results (see :func:`summarise`).
 
     ``out`` is claimed for the whole run (``oneshot.files.claim_folder``): a
     second run into it, with any arguments, is refused while this one lives.
     """
-    with claim_folder(out):
-        return _run(out, budget, envs, retrain_expert, command, progress)
-
-
-def _run(out: Path, budget: Budget, envs: tuple[str, ...], retrain_expert: bool, command: str,
-         progress: bool) -> dict:
-    arguments = {"budget": asdict(budget), "envs": list(envs), "retrain_expert": retrain_expert}
-    _check_arguments(out, arguments)
+    with Sweep(out, executor, progress) as sweep:
+        sweep.check_arguments({"budget": asdict(budget), "envs": list(envs),
+                               "retrain_expert": retrain_expert})
+        if retrain_expert:
+            sweep.run([expert_unit(env_id, budget) for env_id in envs], desc="experts")
+        sweep.run([unit for env_id in envs
+                   for unit in training_units(out, env_id, budget, retrain_expert)],
+                  desc="reproduce")
+        sweep.run([unit for env_id in envs
+                   for unit in timing_units(out, env_id, budget, retrain_expert)],
+                  concurrency=1, desc="timing")
     # as every unit's training sets it (oneshot.envs.seed_everything), so that the
     # provenance reports it even when every unit was already done
     torch.set_num_threads(1)
-    units = out / "units"
-    plan: list[tuple[str, Callable[[], dict]]] = []
-    for env_id in envs:
-        plan += _env_plan(out, units, env_id, budget, retrain_expert, progress)
-    # the timing runs last, so that a run can be resumed on a quiet machine for them
-    plan.sort(key=lambda unit: "-timing-" in unit[0])
-    for name, work in tqdm(plan, desc="reproduce", unit="unit", disable=not progress):
-        path = units / f"{name}.json"
-        if not path.exists():
-            write_json(path, work())
     results = summarise(out, budget, envs, command)
     write_json(out / "results.json", results)
     write_tables(out, results)
     return results
 
 
-def _check_arguments(out: Path, arguments: dict) -> None:
-    """Record the arguments of a new run, or check that a resumed run has the same ones."""
-    manifest = out / "arguments.json"
-    if manifest.exists():
-        try:
-            previous = json.loads(manifest.read_text())
-        except ValueError:
-            raise OneshotError(f"{manifest} is not valid JSON; use another --out") from None
-        if previous != arguments:
-            raise OneshotError(f"{out} holds a run with other arguments ({manifest}); "
-                               "use another --out or the same arguments")
-    else:
-        write_json(manifest, arguments)
+def _unit(name: str) -> str:
+    return f"units/{name}"
 
 
-def _env_plan(out: Path, units: Path, env_id: str, budget: Budget, retrain: bool,
-              progress: bool) -> list[tuple[str, Callable[[], dict]]]:
-    expert_file = out / "experts" / env_id / "expert.pt"
+def _policy_path(env_id: str, method: str, seed: int) -> str:
+    return f"policies/{env_id}/{method}_seed{seed}.pt"
 
-    def expert():
-        if retrain:
-            return trpo.load_expert(expert_file, env_id)
-        return trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
 
-    def demo() -> Demonstration:
-        if retrain:
-            return Demonstration.load(out / "demos" / f"{env_id}.npz", env_id)
-        return Demonstration.load(shipped.demo_path(env_id), env_id)
+def expert_unit(env_id: str, budget: Budget) -> Unit:
+    """A new TRPO expert, its evaluation and its demonstration, from the shipped one's start."""
+    demo_seed = Demonstration.load(shipped.demo_path(env_id), env_id).seed
+    settings = {"env": env_id, "seed": 0, "steps": budget.expert_steps,
+                "episodes": budget.episodes, "demo_seed": demo_seed}
+    return Unit(_unit(f"{env_id}-trpo"), methods.expert_task, settings,
+                lambda: {"provenance": {"command": "reproduce --retrain-expert"}})
 
-    plan = []
-    if retrain:
-        plan.append((f"{env_id}-expert",
-                     lambda: _retrain(env_id, out, expert_file, budget, progress)))
-    plan.append((f"{env_id}-trpo-eval-seed0",
-                 lambda: _evaluation(env_id, expert(), budget, progress)))
-    for method in METHODS[1:]:
-        if method == "gail":  # one seed at a time: each is minutes of acting in the environment
-            plan += [(f"{env_id}-gail-train-seed{seed}",
-                      lambda s=seed: _train_gail(env_id, s, demo(), out, budget, progress))
-                     for seed in range(budget.seeds)]
-        else:
-            plan.append((f"{env_id}-{method}-train",
-                         lambda m=method: _train(env_id, m, demo(), out, budget, progress)))
-        for seed in range(budget.seeds):
-            plan.append((f"{env_id}-{method}-eval-seed{seed}",
-                         lambda m=method, s=seed: _evaluation(
-                             env_id, load_policy(out, env_id, m, s), budget, progress)))
+
+def _demonstration(out: Path, env_id: str, retrained: bool) -> Demonstration:
+    if retrained:
+        return Demonstration.load(out / "demos" / f"{env_id}.npz", env_id)
+    return Demonstration.load(shipped.demo_path(env_id), env_id)
+
+
+def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> list[Unit]:
+    """The shipped expert's evaluation (unless retrained), each imitator's seeds and GAIL's."""
+    demo = _demonstration(out, env_id, retrained)
+    learns = {"env": env_id, "demo": demo.digest(), "episodes": budget.episodes}
+    inputs = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
+    units = []
+    if not retrained:
+        expert = shipped.expert_dir(env_id) / "expert.pt"
+        units.append(Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
+                          {"env": env_id, "episodes": budget.episodes,
+                           "expert": hashlib.sha256(expert.read_bytes()).hexdigest()}))
+    seeds = list(range(budget.seeds))
+    for method in IMITATORS:
+        units.append(Unit(_unit(f"{env_id}-{method}"), methods.imitation_task,
+                          {**learns, "method": method, "seeds": seeds,
+                           "settings": {"samples": budget.samples},
+                           "config": methods.imitation_config(method, env_id,
+                                                              {"samples": budget.samples}),
+                           "policies": [_policy_path(env_id, method, s) for s in seeds]},
+                          lambda: inputs))
+    for seed in seeds:  # one unit per seed: each is minutes of acting in the environment
+        units.append(Unit(_unit(f"{env_id}-gail-seed{seed}"), methods.gail_task,
+                          {**learns, "seed": seed, "steps": budget.gail_steps,
+                           "policy": _policy_path(env_id, "gail", seed)},
+                          lambda s=seed: {**inputs, "provenance": {"seed": s,
+                                                                   "demo_seed": demo.seed}}))
+    return units
+
+
+def timing_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> list[Unit]:
+    """Table 2's timed runs of TRPO and of the GAN."""
+    demo = _demonstration(out, env_id, retrained)
+    units = []
     for run_index in range(budget.timing_runs):
-        plan.append((f"{env_id}-trpo-timing-run{run_index}",
-                     lambda r=run_index: _time_trpo(env_id, r, budget, progress)))
-        plan.append((f"{env_id}-gan-timing-run{run_index}",
-                     lambda r=run_index: _time_gan(env_id, r, demo(), budget, progress)))
-    return plan
-
-
-def _policy_file(out: Path, env_id: str, method: str, seed: int) -> Path:
-    return out / "policies" / env_id / f"{method}_seed{seed}.pt"
+        units.append(Unit(_unit(f"{env_id}-trpo-timing-run{run_index}"), trpo_timing_task,
+                          {"env": env_id, "run": run_index, "steps": budget.trpo_timing_steps}))
+        units.append(Unit(_unit(f"{env_id}-gan-timing-run{run_index}"), gan_timing_task,
+                          {"env": env_id, "run": run_index, "demo": demo.digest(),
+                           "samples": budget.gan_timing_samples},
+                          lambda: {"demo": demo}))
+    return units
 
 
 def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
     """One trained policy of a reproduction in ``out`` (any method but the expert)."""
-    return methods.load_policy(str(_policy_file(out, env_id, method, seed)), env_id)
+    return methods.load_policy(str(out / _policy_path(env_id, method, seed)), env_id)
 
 
-def _retrain(env_id: str, out: Path, expert_file: Path, budget: Budget, progress: bool) -> dict:
-    steps = {} if budget.expert_steps is None else {"total_steps": budget.expert_steps}
-    result = trpo.train(trpo.default_config(env_id, seed=0, **steps), progress=progress)
-    trpo.save_expert(result, expert_file, {"command": "reproduce --retrain-expert"})
-    shipped_demo = Demonstration.load(shipped.demo_path(env_id), env_id)
-    demo = record_demonstration(env_id, result.policy(), shipped_demo.seed,
-                                {"policy": f"TRPO expert {expert_file}"})
-    demo.save(out / "demos" / f"{env_id}.npz")
-    return {"steps": result.steps, "seconds": result.seconds, "demo_seed": shipped_demo.seed,
-            "demo_return": demo.total_return}
+# --- the units' tasks (oneshot.sweeps runs them in a worker's folder) -------------------
 
 
-def _train(env_id: str, method: str, demo: Demonstration, out: Path, budget: Budget,
-           progress: bool) -> dict:
-    """All seeds of one method ('gan' or 'bc', maybe '+mirror'), trained together and saved."""
-    seeds = list(range(budget.seeds))
-    result = methods.imitate(method, env_id, [demo], seeds, {"samples": budget.samples},
-                             [_policy_file(out, env_id, method, seed) for seed in seeds],
-                             {"demo_seed": demo.seed}, progress=progress)
-    return {"method": method, "seeds": budget.seeds, "samples": result.samples,
-            "seconds": result.seconds, "config": asdict(result.config), "demo_seed": demo.seed,
-            "demo_return": demo.total_return}
+def expert_evaluation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """The shipped expert over the evaluation episodes."""
+    env_id = settings["env"]
+    expert = trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
+    return evaluate(env_id, expert, episodes=settings["episodes"],
+                    progress=worker.progress).summary()
 
 
-def _train_gail(env_id: str, seed: int, demo: Demonstration, out: Path, budget: Budget,
-                progress: bool) -> dict:
-    """One seed of GAIL on the demonstration; the policy is saved atomically."""
-    steps = {} if budget.gail_steps is None else {"total_steps": budget.gail_steps}
-    config = gail.default_config(env_id, seed=seed, **steps)
-    result = gail.train(config, [demo], progress=progress)
-    gail.save_policy(result, _policy_file(out, env_id, "gail", seed),
-                     {"seed": seed, "demo_seed": demo.seed})
-    return {"method": "gail", "seed": seed, "steps": result.agent.steps,
-            "seconds": result.agent.seconds, "config": asdict(config),
-            "curve": result.agent.curve, "demo_seed": demo.seed,
-            "demo_return": demo.total_return}
+def trpo_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """One timed TRPO run of ``settings['steps']`` steps, extrapolated to Table 2's 10^7."""
+    config = trpo.default_config(settings["env"], seed=settings["run"],
+                                 total_steps=settings["steps"])
+    result = trpo.train(config, progress=worker.progress)
+    return _timing("trpo", settings["run"], result.steps, result.seconds)
 
 
-def _evaluation(env_id: str, policy, budget: Budget, progress: bool) -> dict:
-    return evaluate(env_id, policy, episodes=budget.episodes, progress=progress).summary()
+def gan_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """One timed GAN run of ``settings['samples']`` iterations (one seed, one thread)."""
+    config = gan.default_config(settings["env"], samples=settings["samples"])
+    result = gan.train(config, inputs["demo"], [settings["run"]], progress=worker.progress)
+    return _timing("gan", settings["run"], result.samples, result.seconds)
 
 
-def _time_trpo(env_id: str, run_index: int, budget: Budget, progress: bool) -> dict:
-    config = trpo.default_config(env_id, seed=run_index, total_steps=budget.trpo_timing_steps)
-    result = trpo.train(config, progress=progress)
-    rate = result.steps / result.seconds
-    return {"method": "trpo", "run": run_index, "measured_iterations": result.steps,
-            "seconds": result.seconds, "iterations_per_second": rate,
+def _timing(method: str, run_index: int, iterations: int, seconds: float) -> dict:
+    rate = iterations / seconds
+    return {"method": method, "run": run_index, "measured_iterations": iterations,
+            "seconds": seconds, "iterations_per_second": rate,
             "minutes_for_table2": paper.TABLE2_ITERATIONS / rate / 60,
-            "extrapolated": result.steps != paper.TABLE2_ITERATIONS}
-
-
-def _time_gan(env_id: str, run_index: int, demo: Demonstration, budget: Budget,
-              progress: bool) -> dict:
-    config = gan.default_config(env_id, samples=budget.gan_timing_samples)
-    result = gan.train(config, demo, [run_index], progress=progress)
-    rate = result.samples / result.seconds
-    return {"method": "gan", "run": run_index, "measured_iterations": result.samples,
-            "seconds": result.seconds, "iterations_per_second": rate,
-            "minutes_for_table2": paper.TABLE2_ITERATIONS / rate / 60,
-            "extrapolated": result.samples != paper.TABLE2_ITERATIONS}
+            "extrapolated": iterations != paper.TABLE2_ITERATIONS}
 
 
 # --- the results file --------------------------------------------------------
@@ -252,18 +230,18 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
     for env_id in envs:
         methods = {}
         for method in METHODS:
-            seeds = 1 if method == "trpo" else budget.seeds
-            returns = [read_unit(units / f"{env_id}-{method}-eval-seed{s}.json")["returns"]
-                       for s in range(seeds)]
-            row = return_statistics(returns)
             if method == "gail":
-                runs = [read_unit(units / f"{env_id}-gail-train-seed{s}.json")
+                runs = [read_unit(units / f"{env_id}-gail-seed{s}.json")
                         for s in range(budget.seeds)]
+                row = return_statistics([run["returns"] for run in runs])
                 row["train_minutes"] = sum(run["seconds"] for run in runs) / 60
                 row["env_steps"] = [run["steps"] for run in runs]
                 row["curves"] = [run["curve"] for run in runs]
-            elif method != "trpo":
-                trained = read_unit(units / f"{env_id}-{method}-train.json")
+            elif method == "trpo":
+                row = return_statistics([read_unit(units / f"{env_id}-trpo.json")["returns"]])
+            else:
+                trained = read_unit(units / f"{env_id}-{method}.json")
+                row = return_statistics(trained["returns"])
                 row["train_minutes"] = trained["seconds"] / 60
                 row["samples"] = trained["samples"]
             methods[method] = row
@@ -281,15 +259,19 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
 
 def read_unit(path: Path) -> dict:
     """One finished unit; a missing or unreadable file is a clear error."""
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise OneshotError(f"{path}: unit missing or unreadable ({error})") from None
+    if not path.exists():
+        raise OneshotError(f"{path}: unit missing")
+    return read_record(path)
 
 
 def load_results(path: Path) -> dict:
     """A results file, checked against the schema before use."""
-    record = read_unit(path)
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise OneshotError(f"{path}: results missing or unreadable ({error})") from None
+    if not isinstance(record, dict):
+        raise OneshotError(f"{path}: not a {SCHEMA} results file")
     if record.get("schema") != SCHEMA:
         raise OneshotError(f"{path}: not a {SCHEMA} results file")
     for env_id, entry in record.get("environments", {}).items():

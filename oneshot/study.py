@@ -8,26 +8,25 @@ the full budget from five seeds, evaluated over the 100 evaluation episodes
 per seed.  ``python -m oneshot study --out DIR`` runs it, and with
 ``--part ablations`` chapter 6's ablations (:data:`ABLATIONS`: the window
 length, the number of demonstrations, the budget, the mirror image, and
-Pendulum's start state), whose points are variants too; every finished
-variant is written atomically to its own file, so an interrupted study
-resumes where it stopped, and a variant whose settings changed is refused
-rather than mixed in.
+Pendulum's start state), whose points are variants too.  Each variant is
+one unit of work of ``oneshot.sweeps`` (:func:`variant_unit`), written to
+``DIR/ENV/NAME.json`` when it finishes, so an interrupted study resumes where
+it stopped, a variant whose settings changed is refused rather than mixed in,
+and the variants can run on a Ray cluster.
 """
 
 import json
 import re
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from oneshot import methods, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import evaluate
-from oneshot.files import claim_folder, write_json
+from oneshot.evaluate import EPISODES, evaluate
+from oneshot.sweeps import Executor, Sweep, Unit, Worker
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
@@ -203,25 +202,61 @@ def study_demonstrations(env_id: str, variant: Variant) -> list[Demonstration]:
     return [study_demonstration(env_id, variant.demo_seed), *extra]
 
 
-def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = False) -> dict:
-    """Train ``variant`` from seeds 0..seeds-1 and evaluate every policy."""
-    spec = variant.spec(env_id, seeds)
-    demos = study_demonstrations(env_id, variant)
+@dataclass(frozen=True)
+class StudyBudget:
+    """How much work each variant does: FULL_BUDGET is the book's, QUICK_BUDGET a rehearsal."""
+
+    seeds: int
+    episodes: int
+    """Evaluation episodes per seed."""
+    samples_divisor: int
+    """Each variant's iterations per seed are divided by this (the budget ablation keeps
+    its proportions)."""
+
+
+FULL_BUDGET = StudyBudget(seeds=5, episodes=EPISODES, samples_divisor=1)
+QUICK_BUDGET = StudyBudget(seeds=2, episodes=5, samples_divisor=500)
+
+
+def variant_unit(env_id: str, variant: Variant, budget: StudyBudget = FULL_BUDGET) -> Unit:
+    """The unit of work that trains ``variant`` from every seed and evaluates each policy."""
+    settings = variant.spec(env_id, budget.seeds)
+    samples = max(1, settings["settings"]["samples"] // budget.samples_divisor)
+    settings["settings"] = {**settings["settings"], "samples": samples}
+    settings["episodes"] = budget.episodes
+    settings["config"] = methods.imitation_config(_method(variant), env_id,
+                                                  _trained(settings))
+    return Unit(f"{env_id}/{_slug(variant.name)}", variant_task, settings,
+                lambda: {"demos": study_demonstrations(env_id, variant)})
+
+
+def _method(variant: Variant) -> str:
+    return variant.method + ("+mirror" if variant.mirrored else "")
+
+
+def _trained(settings: dict) -> dict:
+    """The variant's settings that its trainer has (BC has no D)."""
+    return {name: value for name, value in settings["settings"].items()
+            if settings["method"] == "gan" or name not in GAN_ONLY}
+
+
+def variant_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """Train one variant from seeds 0..seeds-1 and evaluate every policy (a unit's task)."""
+    env_id, seeds, demos = settings["env"], settings["seeds"], inputs["demos"]
     demo = demos[0]
-    settings = {name: value for name, value in spec["settings"].items()
-                if variant.method == "gan" or name not in GAN_ONLY}
-    method = variant.method + ("+mirror" if variant.mirrored else "")
-    result = methods.imitate(method, env_id, demos, range(seeds), settings, progress=progress)
+    method = settings["method"] + ("+mirror" if settings["mirrored"] else "")
+    result = methods.imitate(method, env_id, demos, range(seeds), _trained(settings),
+                             progress=worker.progress, threads=min(worker.threads, seeds))
     returns, agreement = [], []
     for k in range(seeds):
         policy = result.policy(k)
-        returns.append(evaluate(env_id, policy).returns.tolist())
+        returns.append(evaluate(env_id, policy, episodes=settings["episodes"]).returns.tolist())
         acted = policy(demo.observations)
         agreement.append(float(np.mean(acted == demo.actions)) if demo.actions.ndim == 1
                          else float(np.mean(np.abs(acted - demo.actions))))
     seed_means = [float(np.mean(r)) for r in returns]
     return {
-        **spec, "config": asdict(result.config), "demo_return": demo.total_return,
+        **settings, "config": asdict(result.config), "demo_return": demo.total_return,
         "train_seconds": round(result.seconds, 2), "returns": returns,
         "seed_means": seed_means, "mean": float(np.mean(seed_means)),
         "std_across_seeds": float(np.std(seed_means)),
@@ -233,34 +268,22 @@ def run_variant(env_id: str, variant: Variant, seeds: int, progress: bool = Fals
     }
 
 
-def run_study(out: Path, env_ids: list[str], seeds: int = 5, part: str = "defaults",
-              progress: bool = False) -> dict:
-    """Every variant of ``part`` for ``env_ids``, resumable; returns {env: [row, ...]}.
+def run_study(out: Path, env_ids: list[str], part: str = "defaults",
+              budget: StudyBudget = FULL_BUDGET, executor: Executor | None = None,
+              progress: bool = False) -> dict[str, list[dict]]:
+    """Every variant of ``part`` for ``env_ids``, one unit each; returns {env: [row, ...]}.
 
-    ``out`` is claimed for the whole study, as ``reproduce.run`` claims its folder.
+    The units run on ``executor`` (this machine's cores by default) through
+    :class:`oneshot.sweeps.Sweep`, which claims ``out``, skips the variants
+    already there and refuses one made with other settings.
     """
-    with claim_folder(out):
-        return _run_study(out, env_ids, seeds, part, progress)
-
-
-def _run_study(out: Path, env_ids: list[str], seeds: int, part: str, progress: bool
-               ) -> dict[str, list[dict]]:
+    units = [variant_unit(env_id, variant, budget)
+             for env_id in env_ids for variant in PARTS[part](env_id)]
+    with Sweep(out, executor, progress) as sweep:
+        records = sweep.run(units, desc="study")
     rows: dict[str, list[dict]] = {}
-    todo = [(env_id, v) for env_id in env_ids for v in PARTS[part](env_id)]
-    for env_id, variant in tqdm(todo, desc="study", disable=not progress):
-        path = out / env_id / f"{_slug(variant.name)}.json"
-        spec = variant.spec(env_id, seeds)
-        if path.exists():
-            row = read_row(path)
-            if {key: row.get(key) for key in spec} != spec:
-                raise OneshotError(f"{path} was made with other settings; use another --out")
-        else:
-            start = time.perf_counter()
-            row = run_variant(env_id, variant, seeds, progress)
-            row["wall_seconds"] = round(time.perf_counter() - start, 1)
-            write_json(path, row)
-            row = read_row(path)  # the same record as a resumed run reads
-        rows.setdefault(env_id, []).append(row)
+    for unit in units:
+        rows.setdefault(unit.settings["env"], []).append(records[unit.name])
     return rows
 
 

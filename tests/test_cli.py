@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from oneshot import cli
 from oneshot.cli import build_parser
 
 
@@ -50,8 +51,25 @@ def test_evaluate_random_cartpole_prints_json_with_100_returns():
         ([], "COMMAND"),
     ],
 )
-def test_bad_arguments_exit_2_with_one_line(args, words):
-    result = run(*args)
+def test_bad_arguments_exit_2_with_one_line(capsys, args, words):
+    try:
+        status = cli.main(args)
+    except SystemExit as exit:  # argparse's own errors end the process
+        status = exit.code
+    assert status == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert words in lines[0]
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["evaluate", "--env", "NoSuchEnv-v0", "--policy", "random"], "NoSuchEnv-v0"),
+    (["evaluate", "--env", "CartPole-v1", "--policy", "random", "--episodes", "0"], "outside 1.."),
+    (["gail", "--env", "CartPole-v1", "--seed", "0", "--demo", "missing.npz", "--out", "x"],
+     "missing.npz"),
+])
+def test_bad_arguments_in_a_process_of_their_own_give_no_traceback(args, words):
+    result = run(*args)  # the same as above, as a reader's shell sees it
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
@@ -124,7 +142,7 @@ def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
 
 
 
-def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_path):
+def test_imitate_trains_a_batch_of_seeds_per_core_and_saves_each_seeds_policy(tmp_path):
     import torch
 
     from oneshot import gan, imitation, shipped
@@ -132,21 +150,27 @@ def test_imitate_trains_the_seeds_as_one_batch_and_saves_each_seeds_policy(tmp_p
     from oneshot.provenance import cores
 
     out = tmp_path / "gan"
-    result = run("imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "2", "--seed",
+    result = run("imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "3", "--seed",
                  "3", "--out", str(out), "--json")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary["seeds"] == [3, 4] and summary["samples"] == 2000
+    assert summary["seeds"] == [3, 4, 5] and summary["samples"] == 2000
+    assert summary["units"] == min(cores(), 3)
     # too short a run to compile; the seconds of both parts are reported
     assert summary["compile_seconds"] == 0
     assert summary["training_seconds"] == pytest.approx(summary["seconds"], abs=0.01)
-    assert "sample/s" in result.stderr  # the progress bar's rate
+    assert "imitate: 100%" in result.stderr  # the progress bar over units
     demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
     states = torch.as_tensor(demo.observations)
     config = gan.default_config("CartPole-v1", samples=2000)
-    # the same machine, seeds and thread count as imitate's: the same numbers exactly
-    trained = gan.train(config, demo, [3, 4], threads=min(cores(), 2))
-    for k, seed in enumerate([3, 4]):
-        saved = imitation.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
-        with torch.no_grad():
-            assert torch.equal(saved.generator(states), trained.policy(k).generator(states))
+    # each unit's seeds, on one thread as each unit trains: the same numbers exactly
+    groups = [[3, 4], [5]] if cores() >= 2 else [[3, 4, 5]]
+    for group in groups:
+        trained = gan.train(config, demo, group, threads=1)
+        for k, seed in enumerate(group):
+            saved = imitation.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
+            with torch.no_grad():
+                assert torch.equal(saved.generator(states), trained.policy(k).generator(states))
+    again = ["imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "3", "--seed", "3",
+             "--out", str(out)]
+    assert cli.main(again) == 2  # a finished run is not redone

@@ -120,7 +120,7 @@ def test_an_output_inside_a_file_fails_before_training(capsys, monkeypatch):
 
 
 def test_study_into_a_file_fails_at_once(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(study, "run_variant", lambda *a, **k: pytest.fail("trained a variant"))
+    monkeypatch.setattr(study, "variant_task", lambda *a, **k: pytest.fail("trained a variant"))
     start = time.perf_counter()
     fails(capsys, "study", "--out", "/etc/passwd", "--seeds", "1", words="not a folder")
     assert time.perf_counter() - start < 5
@@ -146,7 +146,7 @@ def test_torch_reporting_a_failed_write_is_one_line(capsys, monkeypatch, tmp_pat
         raise RuntimeError("basic_ios::clear: iostream error")
 
     monkeypatch.setattr(torch, "save", save)
-    fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--samples", "400",
+    fails(capsys, "expert", "--env", "CartPole-v1", "--seed", "0", "--steps", "64",
           "--out", str(tmp_path / "out"), words="basic_ios::clear")
 
 
@@ -303,12 +303,13 @@ def test_a_child_process_dies_with_its_killed_parent(tmp_path):
     pid_file = tmp_path / "child.pid"
     parent = subprocess.Popen([sys.executable, "-c", (
         "import subprocess, sys, time\n"
-        "from oneshot.cli import _die_with_parent\n"
+        "from oneshot.sweeps import die_with_parent\n"
         "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'],\n"
-        "                         preexec_fn=_die_with_parent)\n"
+        "                         preexec_fn=die_with_parent)\n"
         f"open({str(pid_file)!r}, 'w').write(str(child.pid))\n"
         "time.sleep(60)")])
     while not pid_file.exists() or not pid_file.read_text():
+        assert parent.poll() is None, "the parent failed to start its child"
         time.sleep(0.05)
     child = int(pid_file.read_text())
     parent.send_signal(signal.SIGKILL)
@@ -381,17 +382,9 @@ def test_a_policy_that_returns_nan_is_stopped():
 # --- minor ------------------------------------------------------------------------------------
 
 
-def test_a_quick_rehearsal_retrains_a_quick_expert(monkeypatch, tmp_path):
-    budgets = []
-
-    def train(config, progress=False):
-        budgets.append(config.total_steps)
-        raise KeyboardInterrupt  # the budget is all this test needs
-
-    monkeypatch.setattr(trpo, "train", train)
-    with pytest.raises(KeyboardInterrupt):
-        reproduce.run(tmp_path, reproduce.QUICK, ("CartPole-v1",), retrain_expert=True)
-    assert budgets == [reproduce.QUICK.expert_steps] and budgets[0] < 50_000
+def test_a_quick_rehearsal_retrains_a_quick_expert():
+    unit = reproduce.expert_unit("CartPole-v1", reproduce.QUICK)
+    assert unit.settings["steps"] == reproduce.QUICK.expert_steps < 50_000
 
 
 def test_the_shipped_files_pass_every_check():

@@ -3,9 +3,10 @@
 import json
 import math
 
+import numpy as np
 import pytest
 
-from oneshot import gan, reproduce, study
+from oneshot import reproduce, study
 from oneshot.errors import OneshotError
 from oneshot.evaluate import return_statistics
 
@@ -14,7 +15,7 @@ TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         expert_steps=2_048, quick=True)
 
 
-def test_the_pipeline_runs_end_to_end_and_writes_the_documented_schema(tmp_path):
+def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_path):
     results = reproduce.run(tmp_path, TINY, envs=("CartPole-v1",), command="test")
     assert results == reproduce.load_results(tmp_path / "results.json")
     assert results["schema"] == reproduce.SCHEMA and results["quick"] is True
@@ -35,35 +36,20 @@ def test_the_pipeline_runs_end_to_end_and_writes_the_documented_schema(tmp_path)
     table1 = (tmp_path / "table1.md").read_text()
     assert "(quick)" in table1 and "CartPole-v1 | gan" in table1
     assert (tmp_path / "table2.csv").read_text().count("\n") == 3  # header and two methods
+    policy = reproduce.load_policy(tmp_path, "CartPole-v1", "gail", 1)
+    assert policy(np.zeros((1, 4), np.float32)).shape == (1,)
 
+    # a unit whose record is gone is done again, and only that one
+    units = tmp_path / "units"
+    stamps = {path.name: path.stat().st_mtime_ns for path in units.iterdir()}
+    assert len(stamps) == 9  # the expert, four imitators, two GAIL seeds, two timings
+    (units / "CartPole-v1-bc.json").unlink()
+    assert reproduce.run(tmp_path, TINY, envs=("CartPole-v1",), command="test")[
+        "environments"]["CartPole-v1"]["methods"]["bc"]["returns"] == methods["bc"]["returns"]
+    after = {path.name: path.stat().st_mtime_ns for path in units.iterdir()}
+    assert [name for name in stamps if after[name] != stamps[name]] == ["CartPole-v1-bc.json"]
+    assert not list(tmp_path.rglob("*.tmp"))  # no half-written file left
 
-def test_an_interrupted_run_resumes_without_redoing_finished_units(tmp_path, monkeypatch):
-    calls = []
-    real_train = gan.train
-
-    def train_then_interrupt(*args, **kwargs):
-        calls.append("gan")
-        if len(calls) == 1:
-            raise KeyboardInterrupt  # the first GAN training is cut off
-        return real_train(*args, **kwargs)
-
-    monkeypatch.setattr(gan, "train", train_then_interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        reproduce.run(tmp_path, TINY, envs=("CartPole-v1",))
-    finished = sorted(p.name for p in (tmp_path / "units").glob("*.json"))
-    assert finished == ["CartPole-v1-trpo-eval-seed0.json"]
-    stamp = (tmp_path / "units" / finished[0]).stat().st_mtime_ns
-    assert not list((tmp_path / "units").glob(".*.tmp"))  # no half-written unit left
-
-    reproduce.run(tmp_path, TINY, envs=("CartPole-v1",))
-    assert (tmp_path / "units" / finished[0]).stat().st_mtime_ns == stamp
-    calls.clear()
-    reproduce.run(tmp_path, TINY, envs=("CartPole-v1",))
-    assert calls == []  # a finished run does nothing again
-
-
-def test_changed_arguments_are_refused(tmp_path):
-    reproduce.run(tmp_path, TINY, envs=("CartPole-v1",))
     with pytest.raises(OneshotError, match="other arguments"):
         reproduce.run(tmp_path, TINY, envs=("CartPole-v1", "Pendulum-v1"))
     with pytest.raises(OneshotError, match="other arguments"):
@@ -94,12 +80,15 @@ def test_the_bootstrap_interval_covers_the_mean_and_widens_with_spread():
 
 def test_the_study_resumes_and_refuses_a_changed_variant(tmp_path, monkeypatch):
     tiny = study.Variant("tiny", changes={"samples": 2_000})
+    budget = study.StudyBudget(seeds=2, episodes=3, samples_divisor=1)
     monkeypatch.setitem(study.VARIANTS, "CartPole-v1", [tiny])
-    rows = study.run_study(tmp_path, ["CartPole-v1"], seeds=2)
+    rows = study.run_study(tmp_path, ["CartPole-v1"], budget=budget)
     row = rows["CartPole-v1"][0]
     assert row["settings"]["samples"] == 2_000 and len(row["seed_means"]) == 2
-    assert study.run_study(tmp_path, ["CartPole-v1"], seeds=2) == rows
+    assert len(row["returns"][0]) == 3
+    assert study.run_study(tmp_path, ["CartPole-v1"], budget=budget) == rows
+    assert study.read_row(tmp_path / "CartPole-v1" / "tiny.json") == row
     monkeypatch.setitem(study.VARIANTS, "CartPole-v1",
                         [study.Variant("tiny", changes={"samples": 3_000})])
-    with pytest.raises(OneshotError, match="other settings"):
-        study.run_study(tmp_path, ["CartPole-v1"], seeds=2)
+    with pytest.raises(OneshotError, match=r"other settings \(config, settings\)"):
+        study.run_study(tmp_path, ["CartPole-v1"], budget=budget)

@@ -106,6 +106,7 @@ VIEWPORT = {"width": 1280, "height": 900}
 PHONE = {"width": 400, "height": 860}
 """A phone's width: no page may scroll sideways there either."""
 TIMEOUT_MS = 20_000
+SCREENSHOT_TIMEOUT_MS = 90_000
 
 CONFIG = yaml.safe_load((ROOT / "_config.yml").read_text())
 
@@ -650,7 +651,9 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         problems += check_page_frame(page, toc_page)
         problems += check_width(page)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.png", full_page=True)
+        # a full-page capture of the long API page takes most of 20 s on a busy 2-core machine
+        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.png", full_page=True,
+                        timeout=SCREENSHOT_TIMEOUT_MS)
         problems += check_animations(page)
 
         # The clicks leave focus and scroll inside the page; a focused element
@@ -659,7 +662,8 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         page.emulate_media(color_scheme="dark")
         page.wait_for_function("() => document.documentElement.dataset.theme === 'dark'")
         page.wait_for_timeout(300)  # let the restyled page repaint before the screenshot
-        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.png", full_page=True)
+        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.png", full_page=True,
+                        timeout=SCREENSHOT_TIMEOUT_MS)
         problems += check_dark_mode(page)
         problems += log.problems()
     finally:

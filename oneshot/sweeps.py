@@ -1,0 +1,516 @@
+"""One resumable runner for every sweep, on this machine's cores or a Ray cluster (appendix).
+
+``study``, ``study --part ablations``, ``reproduce`` and ``imitate --seeds K``
+are each a list of :class:`Unit`: one training plus its evaluations, named,
+with every setting its result depends on.  A :class:`Sweep` runs the units not
+yet done on an executor and writes each one when it finishes:
+
+- a unit's *key* is the SHA-256 of its task and settings.  Its record,
+  ``NAME.json`` under the sweep's folder, holds the key: a unit already there
+  with the same key is skipped, one there with another key is refused;
+- a worker runs a unit in a private temporary folder and sends back the files
+  it wrote, as bytes, so no worker needs the driver's filesystem.  The driver
+  writes them atomically, then the record, last: a record means a finished unit;
+- :class:`LocalExecutor`, the default, is a process pool over this machine's
+  cores; :class:`RayExecutor` sends the units to a Ray cluster;
+- a worker that dies in the middle of a unit is replaced and the unit run
+  again, up to :data:`ATTEMPTS` times.  A unit that raises is reported by name
+  with its error while the others go on.  A driver killed at any moment, or
+  stopped with Ctrl-C, resumes with the same command.
+"""
+
+import concurrent.futures as futures
+import contextlib
+import ctypes
+import hashlib
+import heapq
+import json
+import multiprocessing
+import os
+import select
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter, deque
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import Protocol
+
+import torch
+from tqdm.auto import tqdm
+
+from oneshot.errors import OneshotError
+from oneshot.files import atomic_path, claim_folder, write_json
+from oneshot.provenance import cores, machine
+
+ATTEMPTS = 3
+"""How many times a unit is started when its worker dies under it."""
+
+
+@dataclass(frozen=True)
+class Worker:
+    """Where and how a task runs: its private folder, its torch threads, its progress bar."""
+
+    folder: Path
+    """Empty at the start; every file the task writes here is sent back to the driver."""
+    threads: int
+    progress: bool
+
+
+Task = Callable[[dict, dict, Worker], dict]
+"""``task(settings, inputs, worker) -> record``: a module-level function, so that a process
+or a Ray worker can import it; the record is JSON and must not hold the key 'unit'."""
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One training and its evaluations: a task, its settings, and what it reads."""
+
+    name: str
+    """The record's path under the sweep's folder, without '.json': 'units/CartPole-v1-gan'."""
+    task: Task
+    settings: dict
+    """Every setting the result depends on, as JSON; the key is computed from them."""
+    inputs: Callable[[], dict] = dict
+    """What the task receives besides (demonstrations, provenance), built on the driver
+    when the unit is sent; not part of the key."""
+
+    @property
+    def key(self) -> str:
+        text = json.dumps({"task": task_name(self.task), "settings": self.settings},
+                          sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def task_name(task: Task) -> str:
+    return f"{task.__module__}.{task.__qualname__}"
+
+
+@dataclass(frozen=True)
+class Finished:
+    """What a worker sends back for one unit."""
+
+    record: dict
+    files: dict[str, bytes]
+    """Every file the task wrote, by its path relative to the worker's folder."""
+    seconds: float
+    machine: dict
+
+
+def execute(task: Task, settings: dict, inputs: dict, threads: int, progress: bool
+            ) -> Finished:
+    """Run one unit in a fresh temporary folder (on a worker) and collect what it wrote."""
+    torch.set_num_threads(threads)
+    with tempfile.TemporaryDirectory(prefix="oneshot-unit-") as name:
+        folder = Path(name)
+        start = time.perf_counter()
+        record = task(settings, inputs, Worker(folder, threads, progress))
+        seconds = time.perf_counter() - start
+        files = {path.relative_to(folder).as_posix(): path.read_bytes()
+                 for path in sorted(folder.rglob("*")) if path.is_file()}
+    return Finished(record, files, seconds, machine())
+
+
+Outcome = Finished | str
+"""A finished unit, or why it failed, in one line."""
+
+
+class Executor(Protocol):
+    """Runs units somewhere; :class:`Sweep` starts it, runs stages on it, and stops it."""
+
+    slots: int
+    """How many units it runs at once at most."""
+
+    def start(self) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def run(self, units: list[Unit], concurrency: int, progress: bool
+            ) -> Iterator[tuple[Unit, Outcome]]:
+        """Yield every unit with its outcome, in the order they finish."""
+
+
+def describe(error: BaseException) -> str:
+    """An exception as one line: its type and the first line of its message."""
+    lines = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
+
+
+# --- this machine ------------------------------------------------------------------------
+
+
+class LocalExecutor:
+    """A pool of processes on this machine (``concurrent.futures``), one unit per process.
+
+    With as many units as cores, each process trains on one torch thread; a
+    stage of fewer units shares the cores out.  The processes ignore Ctrl-C
+    (the driver stops them) and end with the driver, however it ends.  As with
+    any ``multiprocessing`` pool, a script that runs a sweep must do so under
+    ``if __name__ == "__main__":``.
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.slots = workers or cores()
+
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+    def run(self, units: list[Unit], concurrency: int, progress: bool
+            ) -> Iterator[tuple[Unit, Outcome]]:
+        width = min(concurrency, self.slots, len(units))
+        if not width:
+            return
+        threads = max(1, self.slots // width)
+        # one unit alone may show its own progress bar: the driver's bar would stand still
+        show = progress and len(units) == 1
+        queue, suspects, deaths = deque(units), deque(), Counter()
+        while queue or suspects:
+            # A dead worker breaks the whole pool, and it cannot say whose worker died:
+            # the units in flight are run again one at a time, where a death is the unit's.
+            alone = bool(suspects) or width == 1
+            pending = suspects if suspects else queue
+            with _process_pool(1 if alone else width) as pool:
+                running: dict[futures.Future, Unit] = {}
+                broken = False
+                while running or (pending and not broken):
+                    while pending and not broken and len(running) < (1 if alone else width):
+                        unit = pending.popleft()
+                        running[pool.submit(execute, unit.task, unit.settings, unit.inputs(),
+                                            threads, show)] = unit
+                    done, _ = futures.wait(running, return_when=futures.FIRST_COMPLETED)
+                    for future in done:
+                        unit = running.pop(future)
+                        try:
+                            outcome: Outcome = future.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            if not alone:
+                                suspects.append(unit)
+                                continue
+                            deaths[unit.name] += 1
+                            if deaths[unit.name] < ATTEMPTS:
+                                suspects.appendleft(unit)
+                                continue
+                            outcome = f"its worker process died {ATTEMPTS} times"
+                        except Exception as error:  # the task's own error, raised in the worker
+                            outcome = describe(error)
+                        yield unit, outcome
+
+
+@contextlib.contextmanager
+def _process_pool(width: int) -> Iterator[futures.ProcessPoolExecutor]:
+    # Workers are forked from a fork server that imported torch once and started no
+    # thread: each starts in milliseconds, and none inherits the driver's threads.
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["oneshot.sweeps"])
+    pool = futures.ProcessPoolExecutor(width, mp_context=context, initializer=_start_worker,
+                                       initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        # units still in flight (Ctrl-C, an error) are abandoned, not waited for;
+        # the pool has no public way to end its processes
+        for process in list((pool._processes or {}).values()):
+            process.kill()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _start_worker(driver: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with(driver)
+    # in a spawned process tqdm's lock would be a named semaphore, which a killed
+    # worker leaves behind (and Python warns of at exit); its bars need no more
+    tqdm.set_lock(threading.RLock())
+
+
+def _exit_with(driver: int) -> None:
+    """In a worker: exit as soon as the driver process has, however it ended.
+
+    A fork server's worker is the server's child, not the driver's, so Linux's
+    parent-death signal cannot tell it; a pidfd of the driver becomes readable
+    when the driver ends."""
+    try:
+        handle = os.pidfd_open(driver)
+    except (OSError, AttributeError):  # not Linux 5.3 or later: it may outlive its driver
+        return
+
+    def watch() -> None:
+        select.select([handle], [], [])
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="oneshot-driver-watch").start()
+
+
+def die_with_parent() -> None:
+    """In a child process: ask Linux to end it when its parent dies, even by SIGKILL."""
+    with contextlib.suppress(OSError, AttributeError):  # not Linux: it may outlive its parent
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # 1 is PR_SET_PDEATHSIG
+
+
+# --- a Ray cluster ------------------------------------------------------------------------
+
+
+class RayExecutor:
+    """The units as Ray tasks of one CPU each, on the cluster at ``address`` or a local one.
+
+    Without an address, Ray starts a cluster on this machine's cores and stops
+    it at the end.  The dashboard and Ray's usage reporting are off.  Ray
+    retries a task whose worker died; a task that raised is not retried.
+    """
+
+    def __init__(self, address: str | None = None) -> None:
+        self.address = address
+        self.slots = 0
+
+    def start(self) -> None:
+        os.environ["RAY_USAGE_STATS_ENABLED"] = "0"  # read by ray when it starts
+        if self.address:
+            _check_reachable(self.address)
+        import ray
+
+        try:
+            if self.address:
+                ray.init(address=self.address, logging_level="warning", log_to_driver=False)
+            else:
+                ray.init(num_cpus=cores(), include_dashboard=False, logging_level="warning",
+                         log_to_driver=False)
+        except (ConnectionError, RuntimeError, ValueError) as error:
+            where = f"at {self.address}" if self.address else "on this machine"
+            raise OneshotError(f"cannot start Ray {where}: {describe(error)}") from None
+        self.slots = int(ray.cluster_resources().get("CPU", 0))
+        if not self.slots:
+            raise OneshotError("the Ray cluster has no CPUs to run units on")
+        self._execute = ray.remote(execute).options(
+            num_cpus=1, max_retries=ATTEMPTS - 1, retry_exceptions=False)
+
+    def stop(self) -> None:
+        import ray
+
+        ray.shutdown()
+
+    def run(self, units: list[Unit], concurrency: int, progress: bool
+            ) -> Iterator[tuple[Unit, Outcome]]:
+        import ray
+
+        width = min(concurrency, self.slots)
+        queue: deque[Unit] = deque(units)
+        running: dict = {}
+        try:
+            while queue or running:
+                while queue and len(running) < width:
+                    unit = queue.popleft()
+                    running[self._execute.remote(unit.task, unit.settings, unit.inputs(), 1,
+                                                 False)] = unit
+                (ref,), _ = ray.wait(list(running), num_returns=1)
+                unit = running.pop(ref)
+                try:
+                    outcome: Outcome = ray.get(ref)
+                except ray.exceptions.RayTaskError as error:  # the task's own error
+                    outcome = describe(error.cause or error)
+                except ray.exceptions.RayError as error:  # its worker or node died, each try
+                    outcome = f"{describe(error)} (after {ATTEMPTS} attempts)"
+                yield unit, outcome
+        finally:
+            for ref in running:  # Ctrl-C or an error: nothing may go on running for no one
+                ray.cancel(ref, force=True)
+
+
+def _check_reachable(address: str) -> None:
+    """A clear error at once for an address no Ray head answers at (Ray itself retries for
+    minutes, printing warnings)."""
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        raise OneshotError(f"--address {address!r} is not HOST:PORT, e.g. 10.0.0.5:6379")
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except OSError as error:
+        raise OneshotError(f"no Ray head answers at {address} "
+                           f"({error.strerror or describe(error)})") from None
+
+
+def executor(name: str, address: str | None = None) -> Executor:
+    """The executor a command line names: 'local', or 'ray' (at ``address``, or local)."""
+    if name == "local":
+        if address:
+            raise OneshotError("--address is for --executor ray")
+        return LocalExecutor()
+    if name == "ray":
+        return RayExecutor(address)
+    raise OneshotError(f"unknown executor {name!r} (local or ray)")
+
+
+# --- the runner ---------------------------------------------------------------------------
+
+
+class Sweep:
+    """A folder of finished units, claimed for one driver, and the executor that fills it.
+
+    ``with Sweep(folder, executor) as sweep: records = sweep.run(units)``; a
+    command whose units depend on others' files runs them as stages, one
+    :meth:`run` each.
+    """
+
+    def __init__(self, folder: Path, executor: Executor | None = None,
+                 progress: bool = False) -> None:
+        self.folder = Path(folder)
+        self.executor = executor or LocalExecutor()
+        self.progress = progress
+        self._stack = contextlib.ExitStack()
+
+    def __enter__(self) -> "Sweep":
+        with self._stack as stack:
+            stack.enter_context(claim_folder(self.folder))
+            self.executor.start()
+            stack.callback(self.executor.stop)
+            self._stack = stack.pop_all()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._stack.close()
+
+    @property
+    def slots(self) -> int:
+        return self.executor.slots
+
+    def path(self, unit: Unit) -> Path:
+        return self.folder / f"{unit.name}.json"
+
+    def run(self, units: list[Unit], concurrency: int | None = None,
+            desc: str = "units") -> dict[str, dict]:
+        """Run the units not yet done, at most ``concurrency`` at once; every record by name.
+
+        A failed unit is reported on stderr as it fails; when the others are
+        done, one error names them all.
+        """
+        names = [unit.name for unit in units]
+        if len(set(names)) != len(names):
+            raise ValueError(f"two units share a name in {names}")
+        records = {unit.name: self._finished(unit) for unit in units}
+        todo = [unit for unit in units if records[unit.name] is None]
+        failures = []
+        alone = len(todo) == 1 and isinstance(self.executor, LocalExecutor)
+        with tqdm(total=len(units), initial=len(units) - len(todo), desc=desc, unit="unit",
+                  disable=not self.progress or alone) as bar, \
+                contextlib.closing(self.executor.run(todo, concurrency or self.slots,
+                                                     self.progress)) as outcomes:
+            for unit, outcome in outcomes:
+                if isinstance(outcome, str):
+                    failures.append(unit.name)
+                    tqdm.write(f"oneshot: unit {unit.name} failed: {outcome}", file=sys.stderr)
+                else:
+                    records[unit.name] = self._write(unit, outcome)
+                bar.update()
+        if failures:
+            raise OneshotError(
+                f"{len(failures)} of {len(units)} units failed ({', '.join(failures)}; each "
+                "error is above); the others are written: run the same command again to retry")
+        return records
+
+    def _finished(self, unit: Unit) -> dict | None:
+        """The unit's record if it is done with the same settings, None if it is not there."""
+        path = self.path(unit)
+        if not path.exists():
+            return None
+        record = read_record(path)
+        meta = record["unit"]
+        if meta.get("key") != unit.key:
+            before = meta.get("settings") or {}
+            changed = sorted(name for name in before.keys() | unit.settings.keys()
+                             if before.get(name) != unit.settings.get(name))
+            raise OneshotError(f"{path} was made with other settings ({', '.join(changed)}); "
+                               "use another --out, or the same arguments")
+        for relative, digest in meta.get("files", {}).items():
+            file = self.folder / relative
+            if not file.is_file() or _sha256(file.read_bytes()) != digest:
+                raise OneshotError(f"{file}, which unit {unit.name} wrote, is missing or "
+                                   f"changed; delete {path} to run the unit again")
+        return record
+
+    def _write(self, unit: Unit, finished: Finished) -> dict:
+        """The unit's files, then its record (last: a record means a finished unit)."""
+        digests = {}
+        for relative, data in finished.files.items():
+            target = PurePosixPath(relative)
+            if target.is_absolute() or ".." in target.parts:
+                raise OneshotError(f"unit {unit.name} sent a file outside its folder: {relative}")
+            with atomic_path(self.folder / target) as tmp:
+                tmp.write_bytes(data)
+            digests[relative] = _sha256(data)
+        meta = {"name": unit.name, "key": unit.key, "task": task_name(unit.task),
+                "settings": unit.settings, "files": digests,
+                "seconds": round(finished.seconds, 2), "machine": finished.machine}
+        path = self.path(unit)
+        write_json(path, {**finished.record, "unit": meta})
+        return read_record(path)  # as a resumed run reads it: JSON's lists, not tuples
+
+    def forget(self, units: list[Unit]) -> None:
+        """Delete the units' records, so that the next :meth:`run` does them again."""
+        for unit in units:
+            self.path(unit).unlink(missing_ok=True)
+
+    def check_arguments(self, arguments: dict) -> None:
+        """Record a new sweep's arguments, or check that a resumed one has the same."""
+        manifest = self.folder / "arguments.json"
+        if not manifest.exists():
+            write_json(manifest, arguments)
+            return
+        try:
+            previous = json.loads(manifest.read_text())
+        except ValueError:
+            raise OneshotError(f"{manifest} is not valid JSON; use another --out") from None
+        if previous != json.loads(json.dumps(arguments)):
+            raise OneshotError(f"{self.folder} holds a run with other arguments ({manifest}); "
+                               "use another --out or the same arguments")
+
+
+def read_record(path: Path) -> dict:
+    """A unit's record, checked to be a JSON object with its unit key."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise OneshotError(f"{path}: unit unreadable ({describe(error)})") from None
+    if not isinstance(record, dict) or not isinstance(record.get("unit"), dict):
+        raise OneshotError(f"{path} is not a unit record of this runner (no unit key); "
+                           "use another --out")
+    return record
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+# --- what a cluster would give ----------------------------------------------------------
+
+
+def longest_first(seconds: Sequence[float], slots: int) -> float:
+    """The wall time of units of these durations on ``slots`` workers when each unit, longest
+    first, goes to the worker free soonest (LPT scheduling, within 4/3 of the best order)."""
+    free_at = [0.0] * slots
+    for duration in sorted(seconds, reverse=True):
+        heapq.heappush(free_at, heapq.heappop(free_at) + duration)
+    return max(free_at)
+
+
+def recorded_seconds(path: Path) -> float | None:
+    """How long the unit recorded at ``path`` took, or None if its record does not say.
+
+    A record of this runner says so in ``unit.seconds``.  The results
+    committed before it (``book/results``) say ``wall_seconds`` (a study
+    variant) or ``seconds`` (a reproduction's training or timing run); their
+    evaluations recorded no time.
+    """
+    record = json.loads(path.read_text())
+    if isinstance(record.get("unit"), dict):
+        return record["unit"]["seconds"]
+    seconds = record.get("wall_seconds", record.get("seconds"))
+    return float(seconds) if isinstance(seconds, int | float) else None

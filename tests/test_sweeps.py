@@ -1,0 +1,239 @@
+"""The one runner of every sweep: keys, skips, refusals, failures, dead workers, a dead driver,
+Ctrl-C, and the same units from a Ray cluster as from this machine's processes."""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from oneshot import cli, sweeps
+from oneshot.errors import OneshotError
+
+ROOT = Path(__file__).resolve().parent.parent
+QUICK_STUDY = ["study", "--quick", "--env", "CartPole-v1"]
+QUICK_UNITS = 11  # chapter 4's CartPole variants
+
+
+# --- tasks for the runner, importable by its worker processes ------------------------------
+
+
+def square_task(settings: dict, inputs: dict, worker: sweeps.Worker) -> dict:
+    (worker.folder / "out").mkdir()
+    (worker.folder / "out" / f"{settings['n']}.txt").write_text(str(settings["n"] ** 2))
+    if settings["n"] == inputs.get("fail_at"):
+        raise ValueError(f"bad input {settings['n']}")
+    return {"square": settings["n"] ** 2, "threads": worker.threads}
+
+
+def dying_task(settings: dict, inputs: dict, worker: sweeps.Worker) -> dict:
+    """Kills its own worker: always, or only the first time (a marker file remembers)."""
+    marker = Path(inputs["marker"])
+    if settings["always"] or not marker.exists():
+        marker.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return {"survived": True}
+
+
+def squares(count: int, **inputs) -> list[sweeps.Unit]:
+    return [sweeps.Unit(f"units/u{n}", square_task, {"n": n}, lambda: inputs)
+            for n in range(count)]
+
+
+def run(folder: Path, units: list[sweeps.Unit], workers: int = 2) -> dict:
+    with sweeps.Sweep(folder, sweeps.LocalExecutor(workers)) as sweep:
+        return sweep.run(units)
+
+
+# --- the runner ------------------------------------------------------------------------------
+
+
+def test_units_are_written_once_skipped_when_done_and_refused_when_changed(tmp_path):
+    records = run(tmp_path, squares(3))
+    assert [records[f"units/u{n}"]["square"] for n in range(3)] == [0, 1, 4]
+    assert records["units/u2"]["threads"] == 1  # three units on two processes: one thread each
+    meta = records["units/u2"]["unit"]
+    assert meta["key"] == squares(3)[2].key and meta["settings"] == {"n": 2}
+    assert (tmp_path / "out" / "2.txt").read_text() == "4"  # the worker's file, sent back
+    assert set(meta["files"]) == {"out/2.txt"}
+    stamps = {path: path.stat().st_mtime_ns for path in tmp_path.rglob("*") if path.is_file()
+              and path.name != ".oneshot.lock"}
+    assert run(tmp_path, squares(3)) == records  # all done: nothing runs again
+    assert {path: path.stat().st_mtime_ns for path in stamps} == stamps
+    changed = [sweeps.Unit("units/u1", square_task, {"n": 1, "extra": True})]
+    with pytest.raises(OneshotError, match=r"units/u1.json was made with other settings \(extra\)"):
+        run(tmp_path, changed)
+    (tmp_path / "out" / "1.txt").write_text("tampered")
+    with pytest.raises(OneshotError, match=r"1\.txt, which unit units/u1 wrote, is missing or "):
+        run(tmp_path, squares(3))
+    (tmp_path / "units" / "u0.json").write_text("{}")
+    with pytest.raises(OneshotError, match="not a unit record"):
+        run(tmp_path, squares(1))
+    assert not list(tmp_path.rglob("*.tmp")), "no half-written file"
+
+
+def test_a_unit_that_fails_is_reported_by_name_and_the_others_finish(tmp_path, capfd):
+    with pytest.raises(OneshotError, match=r"1 of 4 units failed \(units/u2;") as error:
+        run(tmp_path, squares(4, fail_at=2))
+    assert "run the same command again" in str(error.value)
+    assert "oneshot: unit units/u2 failed: ValueError: bad input 2" in capfd.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "units").iterdir()) == [
+        "u0.json", "u1.json", "u3.json"]
+    assert not (tmp_path / "out" / "2.txt").exists(), "a failed unit writes nothing"
+
+
+def test_a_killed_worker_is_replaced_and_only_a_unit_that_always_kills_it_fails(tmp_path, capfd):
+    units = [sweeps.Unit("units/once", dying_task, {"always": False},
+                         lambda: {"marker": str(tmp_path / "once")}),
+             sweeps.Unit("units/always", dying_task, {"always": True},
+                         lambda: {"marker": str(tmp_path / "always")}),
+             *squares(3)]
+    with pytest.raises(OneshotError, match=r"1 of 5 units failed \(units/always;"):
+        run(tmp_path / "sweep", units)
+    assert f"units/always failed: its worker process died {sweeps.ATTEMPTS} times" in \
+        capfd.readouterr().err
+    done = sorted(p.stem for p in (tmp_path / "sweep" / "units").iterdir())
+    assert done == ["once", "u0", "u1", "u2"]
+
+
+def test_a_lone_unit_gets_every_core(tmp_path):
+    assert run(tmp_path, squares(1))["units/u0"]["threads"] == 2
+
+
+# --- the driver killed, or stopped with Ctrl-C -------------------------------------------------
+
+
+def start(args: list[str], out: Path) -> subprocess.Popen:
+    # a session of its own, as a terminal's foreground job, so Ctrl-C can reach every process
+    return subprocess.Popen([sys.executable, "-m", "oneshot", *args, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, cwd=ROOT)
+
+
+def records(out: Path) -> dict[str, int]:
+    return {path.name: path.stat().st_mtime_ns for path in (out / "CartPole-v1").glob("*.json")}
+
+
+def wait_for_records(driver: subprocess.Popen, out: Path, count: int) -> list[psutil.Process]:
+    """Once ``count`` units are written: the driver's worker processes."""
+    while len(records(out)) < count:
+        assert driver.poll() is None, driver.communicate()
+        time.sleep(0.02)
+    return psutil.Process(driver.pid).children(recursive=True)
+
+
+def gone(processes: list[psutil.Process]) -> bool:
+    _, alive = psutil.wait_procs(processes, timeout=10)
+    return not alive
+
+
+def test_a_killed_or_interrupted_driver_resumes_and_matches_a_run_on_ray(tmp_path):
+    driver = start(QUICK_STUDY, tmp_path)
+    workers = wait_for_records(driver, tmp_path, 2)
+    driver.kill()
+    driver.wait()
+    assert workers and gone(workers), "the workers end with their driver"
+    killed = records(tmp_path)
+
+    driver = start(QUICK_STUDY, tmp_path)  # the same command resumes; Ctrl-C stops it
+    workers = wait_for_records(driver, tmp_path, len(killed) + 1)
+    os.killpg(driver.pid, signal.SIGINT)
+    _, err = driver.communicate(timeout=60)
+    assert driver.returncode == 130, err
+    assert err.strip().splitlines()[-1] == ("oneshot study: interrupted; run the same command "
+                                            "again to resume")
+    assert "Traceback" not in err and "Warning" not in err, err
+    assert gone(workers)
+    assert not list(tmp_path.rglob("*.tmp")) and not (tmp_path / ".oneshot.lock").exists()
+    interrupted = records(tmp_path)
+    assert len(killed) < len(interrupted) < QUICK_UNITS
+
+    resumed = subprocess.run([sys.executable, "-m", "oneshot", *QUICK_STUDY, "--out",
+                              str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert resumed.returncode == 0, resumed.stderr
+    done = records(tmp_path)
+    assert len(done) == QUICK_UNITS
+    assert {name: done[name] for name in interrupted} == interrupted, "a finished unit was redone"
+
+    # the command of the README: Ray started on this machine, and stopped at the end; its
+    # units are those of the local executor, which ran on the same machine
+    on_ray = subprocess.run([sys.executable, "-m", "oneshot", *QUICK_STUDY, "--executor", "ray",
+                             "--out", str(tmp_path / "ray")], capture_output=True, text=True,
+                            cwd=ROOT, timeout=300)
+    assert on_ray.returncode == 0, on_ray.stderr
+    assert quick_study_records(tmp_path / "ray") == quick_study_records(tmp_path)
+
+
+# --- Ray -----------------------------------------------------------------------------------
+
+
+def quick_study_records(out: Path) -> dict[str, dict]:
+    """Each unit's record, less what differs between two runs of it: the time it took."""
+    found = {}
+    for path in sorted((out / "CartPole-v1").glob("*.json")):
+        record = json.loads(path.read_text())
+        record.pop("train_seconds")
+        meta = record.pop("unit")
+        found[path.name] = {**record, "key": meta["key"]}
+    return found
+
+
+@pytest.fixture
+def ray_head(tmp_path):
+    """A Ray head on 127.0.0.1 with 2 CPUs and no dashboard, stopped at the end."""
+    ray = shutil.which("ray", path=os.path.dirname(sys.executable))
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    environment = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    started = subprocess.run([ray, "start", "--head", "--num-cpus", "2",
+                              "--include-dashboard=false", "--disable-usage-stats",
+                              "--node-ip-address", "127.0.0.1", "--port", str(port)],
+                             capture_output=True, text=True, env=environment, timeout=120)
+    assert started.returncode == 0, started.stderr
+    try:
+        yield f"127.0.0.1:{port}"
+    finally:
+        subprocess.run([ray, "stop", "--force"], capture_output=True, env=environment,
+                       timeout=120)
+
+
+def test_a_ray_worker_killed_mid_unit_is_retried_and_the_sweep_completes(tmp_path, ray_head):
+    args = ["imitate", "--env", "Pendulum-v1", "--seed", "0", "--seeds", "2", "--samples",
+            "300000", "--executor", "ray", "--address", ray_head]
+    driver = start(args, tmp_path)
+    killed = None
+    while killed is None and driver.poll() is None:
+        for process in psutil.process_iter(["cmdline"]):
+            if (process.info["cmdline"] or [""])[0].startswith("ray::execute"):
+                process.kill()
+                killed = process.pid
+                break
+        time.sleep(0.05)
+    _, err = driver.communicate(timeout=300)
+    assert killed, "no unit was caught running"
+    assert driver.returncode == 0, err
+    assert sorted(p.name for p in (tmp_path / "units").iterdir()) == ["seeds0-0.json",
+                                                                      "seeds1-1.json"]
+    for seed in (0, 1):
+        assert cli.main(["evaluate", "--env", "Pendulum-v1", "--episodes", "2", "--policy",
+                         str(tmp_path / f"policy_seed{seed}.pt")]) == 0
+
+
+def test_a_bad_ray_address_is_one_clear_error_at_once():
+    with socket.socket() as probe:  # a port nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with pytest.raises(OneshotError, match=f"no Ray head answers at 127.0.0.1:{port}"):
+        sweeps.RayExecutor(f"127.0.0.1:{port}").start()
+    with pytest.raises(OneshotError, match="is not HOST:PORT"):
+        sweeps.RayExecutor("head-node").start()
+    with pytest.raises(OneshotError, match="--address is for --executor ray"):
+        sweeps.executor("local", "127.0.0.1:6379")
