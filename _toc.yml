@@ -17,5 +17,6 @@ parts:
   - caption: Back matter
     chapters:
       - file: book/appendix
+      - file: book/sweeps
       - file: book/api
       - file: book/references
