@@ -1,11 +1,8 @@
-"""The one runner of every sweep: keys, skips, refusals, failures, dead workers, a dead driver,
-Ctrl-C, and the same units from a Ray cluster as from this machine's processes."""
+"""The one runner of every sweep on this machine's processes: keys, skips, refusals, failures,
+dead workers, a dead driver, Ctrl-C.  Its Ray executor is tested in test_ray.py."""
 
-import json
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -14,7 +11,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from oneshot import cli, sweeps
+from oneshot import sweeps
 from oneshot.errors import OneshotError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -123,8 +120,10 @@ def records(out: Path) -> dict[str, int]:
 
 def wait_for_records(driver: subprocess.Popen, out: Path, count: int) -> list[psutil.Process]:
     """Once ``count`` units are written: the driver's worker processes."""
+    deadline = time.monotonic() + 300
     while len(records(out)) < count:
         assert driver.poll() is None, driver.communicate()
+        assert time.monotonic() < deadline, "no unit finished in 5 minutes"
         time.sleep(0.02)
     return psutil.Process(driver.pid).children(recursive=True)
 
@@ -134,7 +133,7 @@ def gone(processes: list[psutil.Process]) -> bool:
     return not alive
 
 
-def test_a_killed_or_interrupted_driver_resumes_and_matches_a_run_on_ray(tmp_path):
+def test_a_killed_or_interrupted_driver_resumes_and_redoes_no_unit(tmp_path):
     driver = start(QUICK_STUDY, tmp_path)
     workers = wait_for_records(driver, tmp_path, 2)
     driver.kill()
@@ -161,79 +160,3 @@ def test_a_killed_or_interrupted_driver_resumes_and_matches_a_run_on_ray(tmp_pat
     done = records(tmp_path)
     assert len(done) == QUICK_UNITS
     assert {name: done[name] for name in interrupted} == interrupted, "a finished unit was redone"
-
-    # the command of the README: Ray started on this machine, and stopped at the end; its
-    # units are those of the local executor, which ran on the same machine
-    on_ray = subprocess.run([sys.executable, "-m", "oneshot", *QUICK_STUDY, "--executor", "ray",
-                             "--out", str(tmp_path / "ray")], capture_output=True, text=True,
-                            cwd=ROOT, timeout=300)
-    assert on_ray.returncode == 0, on_ray.stderr
-    assert quick_study_records(tmp_path / "ray") == quick_study_records(tmp_path)
-
-
-# --- Ray -----------------------------------------------------------------------------------
-
-
-def quick_study_records(out: Path) -> dict[str, dict]:
-    """Each unit's record, less what differs between two runs of it: the time it took."""
-    found = {}
-    for path in sorted((out / "CartPole-v1").glob("*.json")):
-        record = json.loads(path.read_text())
-        record.pop("train_seconds")
-        meta = record.pop("unit")
-        found[path.name] = {**record, "key": meta["key"]}
-    return found
-
-
-@pytest.fixture
-def ray_head(tmp_path):
-    """A Ray head on 127.0.0.1 with 2 CPUs and no dashboard, stopped at the end."""
-    ray = shutil.which("ray", path=os.path.dirname(sys.executable))
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    environment = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
-    started = subprocess.run([ray, "start", "--head", "--num-cpus", "2",
-                              "--include-dashboard=false", "--disable-usage-stats",
-                              "--node-ip-address", "127.0.0.1", "--port", str(port)],
-                             capture_output=True, text=True, env=environment, timeout=120)
-    assert started.returncode == 0, started.stderr
-    try:
-        yield f"127.0.0.1:{port}"
-    finally:
-        subprocess.run([ray, "stop", "--force"], capture_output=True, env=environment,
-                       timeout=120)
-
-
-def test_a_ray_worker_killed_mid_unit_is_retried_and_the_sweep_completes(tmp_path, ray_head):
-    args = ["imitate", "--env", "Pendulum-v1", "--seed", "0", "--seeds", "2", "--samples",
-            "300000", "--executor", "ray", "--address", ray_head]
-    driver = start(args, tmp_path)
-    killed = None
-    while killed is None and driver.poll() is None:
-        for process in psutil.process_iter(["cmdline"]):
-            if (process.info["cmdline"] or [""])[0].startswith("ray::execute"):
-                process.kill()
-                killed = process.pid
-                break
-        time.sleep(0.05)
-    _, err = driver.communicate(timeout=300)
-    assert killed, "no unit was caught running"
-    assert driver.returncode == 0, err
-    assert sorted(p.name for p in (tmp_path / "units").iterdir()) == ["seeds0-0.json",
-                                                                      "seeds1-1.json"]
-    for seed in (0, 1):
-        assert cli.main(["evaluate", "--env", "Pendulum-v1", "--episodes", "2", "--policy",
-                         str(tmp_path / f"policy_seed{seed}.pt")]) == 0
-
-
-def test_a_bad_ray_address_is_one_clear_error_at_once():
-    with socket.socket() as probe:  # a port nothing listens on
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    with pytest.raises(OneshotError, match=f"no Ray head answers at 127.0.0.1:{port}"):
-        sweeps.RayExecutor(f"127.0.0.1:{port}").start()
-    with pytest.raises(OneshotError, match="is not HOST:PORT"):
-        sweeps.RayExecutor("head-node").start()
-    with pytest.raises(OneshotError, match="--address is for --executor ray"):
-        sweeps.executor("local", "127.0.0.1:6379")
