@@ -216,8 +216,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     method = args.method + ("+mirror" if args.mirror else "")
     seeds = list(range(args.seed, args.seed + args.seeds))
     outputs = [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
-    inputs = {"demos": [demo], "provenance": {"command": args.command_line,
-                                              "demo": str(demo_path)}}
+    provenance = {"command": args.command_line, "demo": str(demo_path)}
     start = time.perf_counter()
     with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
                       progress=True) as sweep:
@@ -228,12 +227,9 @@ def _run_imitate(args: argparse.Namespace) -> dict:
         # as many batched groups of seeds as the executor runs units at once
         groups = [group.tolist() for group in
                   np.array_split(seeds, min(len(seeds), sweep.slots))]
-        units = [sweeps.Unit(
-            f"units/seeds{group[0]}-{group[-1]}", methods.imitation_task,
-            {"env": args.env, "method": method, "seeds": group, "settings": overrides,
-             "config": methods.imitation_config(method, args.env, overrides), "episodes": 0,
-             "policies": [f"policy_seed{seed}.pt" for seed in group], "demo": demo.digest()},
-            lambda: inputs) for group in groups]
+        units = [methods.imitation_unit(
+            f"units/seeds{group[0]}-{group[-1]}", method, args.env, demo, group, overrides,
+            [f"policy_seed{seed}.pt" for seed in group], 0, provenance) for group in groups]
         _refuse_other_groups(args.out, units)
         if args.overwrite:
             sweep.forget(units)

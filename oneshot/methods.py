@@ -26,7 +26,7 @@ from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import EPISODES, Evaluation, evaluate
 from oneshot.policies import Policy, RandomPolicy
-from oneshot.sweeps import Worker
+from oneshot.sweeps import Unit, Worker
 from oneshot.symmetry import augment, mirror
 
 IMITATORS = {"gan": gan, "bc": bc}
@@ -99,6 +99,18 @@ def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: in
 
 
 # --- the same, as units of work (oneshot.sweeps) ---------------------------------------
+
+
+def imitation_unit(name: str, method: str, env_id: str, demo: Demonstration,
+                   seeds: Sequence[int], settings: dict, policies: Sequence[str], episodes: int,
+                   provenance: dict) -> Unit:
+    """The unit of work that :func:`imitation_task` runs: its key holds every setting of
+    ``method`` (:func:`imitation_config`) and the demonstration's digest."""
+    unit_settings = {"env": env_id, "method": method, "seeds": list(seeds), "settings": settings,
+                     "config": imitation_config(method, env_id, settings),
+                     "episodes": episodes, "policies": list(policies), "demo": demo.digest()}
+    inputs = {"demos": [demo], "provenance": provenance}
+    return Unit(name, imitation_task, unit_settings, lambda: inputs)
 
 
 def imitation_task(settings: dict, inputs: dict, worker: Worker) -> dict:

@@ -142,13 +142,10 @@ def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> l
                            "expert": hashlib.sha256(expert.read_bytes()).hexdigest()}))
     seeds = list(range(budget.seeds))
     for method in IMITATORS:
-        units.append(Unit(_unit(f"{env_id}-{method}"), methods.imitation_task,
-                          {**learns, "method": method, "seeds": seeds,
-                           "settings": {"samples": budget.samples},
-                           "config": methods.imitation_config(method, env_id,
-                                                              {"samples": budget.samples}),
-                           "policies": [_policy_path(env_id, method, s) for s in seeds]},
-                          lambda: inputs))
+        units.append(methods.imitation_unit(
+            _unit(f"{env_id}-{method}"), method, env_id, demo, seeds, {"samples": budget.samples},
+            [_policy_path(env_id, method, s) for s in seeds], budget.episodes,
+            inputs["provenance"]))
     for seed in seeds:  # one unit per seed: each is minutes of acting in the environment
         units.append(Unit(_unit(f"{env_id}-gail-seed{seed}"), methods.gail_task,
                           {**learns, "seed": seed, "steps": budget.gail_steps,

@@ -224,14 +224,15 @@ def variant_unit(env_id: str, variant: Variant, budget: StudyBudget = FULL_BUDGE
     samples = max(1, settings["settings"]["samples"] // budget.samples_divisor)
     settings["settings"] = {**settings["settings"], "samples": samples}
     settings["episodes"] = budget.episodes
-    settings["config"] = methods.imitation_config(_method(variant), env_id,
+    settings["config"] = methods.imitation_config(_method(settings), env_id,
                                                   _trained(settings))
     return Unit(f"{env_id}/{_slug(variant.name)}", variant_task, settings,
                 lambda: {"demos": study_demonstrations(env_id, variant)})
 
 
-def _method(variant: Variant) -> str:
-    return variant.method + ("+mirror" if variant.mirrored else "")
+def _method(settings: dict) -> str:
+    """The variant's method as ``oneshot.methods`` names it: 'gan', 'bc', maybe '+mirror'."""
+    return settings["method"] + ("+mirror" if settings["mirrored"] else "")
 
 
 def _trained(settings: dict) -> dict:
@@ -244,8 +245,7 @@ def variant_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """Train one variant from seeds 0..seeds-1 and evaluate every policy (a unit's task)."""
     env_id, seeds, demos = settings["env"], settings["seeds"], inputs["demos"]
     demo = demos[0]
-    method = settings["method"] + ("+mirror" if settings["mirrored"] else "")
-    result = methods.imitate(method, env_id, demos, range(seeds), _trained(settings),
+    result = methods.imitate(_method(settings), env_id, demos, range(seeds), _trained(settings),
                              progress=worker.progress, threads=min(worker.threads, seeds))
     returns, agreement = [], []
     for k in range(seeds):
