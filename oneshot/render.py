@@ -131,12 +131,15 @@ def animation_html(
     """
     shown = frames[::every]
     height, width = shown.shape[1:3]
-    fig, ax = plt.subplots(figsize=(size * width / height, size))
+    fig = plt.figure(figsize=(size * width / height, size))
+    ax = fig.add_axes((0, 0, 1, 1))
     image = ax.imshow(shown[0])
     ax.set_axis_off()
     if title:
-        ax.set_title(title, fontsize=10)
-    fig.tight_layout(pad=0.2)
+        # Inside the frame, wrapped to its width: a title above a small figure was
+        # cut at both ends once it was longer than the frame is wide.
+        ax.text(0.5, 0.98, title, transform=ax.transAxes, ha="center", va="top", fontsize=9,
+                wrap=True, bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
 
     def show(i: int):
         image.set_data(shown[i])
@@ -213,7 +216,9 @@ def comparison_filmstrip(
     """Each policy's episode from the same ``reset(seed=seed)``, one row per policy.
 
     The same timesteps in every row, so the rows can be compared column by
-    column: the layout of the paper's Figures 3 and 4.
+    column: the layout of the paper's Figures 3 and 4.  Each frame is labelled
+    with the return collected up to its step.  Past about eight steps the frames
+    get too small to read on a phone: show fewer, or split the steps in two.
     """
     episodes = {name: render_episode(env_id, policy, seed, frames_at=steps)
                 for name, policy in policies.items()}
@@ -221,8 +226,10 @@ def comparison_filmstrip(
     panel = width / len(steps)
     fig, axes = plt.subplots(
         len(policies), len(steps), squeeze=False, layout="constrained",
-        figsize=(width, len(policies) * (panel * height / frame_width + 0.35)),
+        figsize=(width, len(policies) * (panel * height / frame_width + 0.45) + 0.3),
     )
+    for column, step in zip(axes[0], steps, strict=True):
+        column.set_title(f"t = {step}", fontsize=10)
     for row, (name, episode) in zip(axes, episodes.items(), strict=True):
         returns = np.cumsum(episode.rewards)
         for ax, step in zip(row, steps, strict=True):
@@ -230,10 +237,11 @@ def comparison_filmstrip(
             ax.set_yticks([])
             if step < len(episode.rewards):
                 ax.imshow(episode.frame(step))
-                ax.set_title(f"t = {step}, return so far {returns[step]:.0f}", fontsize=7)
+                # round() first: a format of -0.3 prints "-0"
+                ax.set_xlabel(f"return {round(float(returns[step]))}", fontsize=9)
             else:
-                ax.set_title(f"t = {step}: episode over", fontsize=7)
-        row[0].set_ylabel(name, fontsize=9)
+                ax.set_xlabel("episode over", fontsize=9)
+        row[0].set_ylabel(name, fontsize=10)
     return fig
 
 
