@@ -52,6 +52,11 @@ Per page it checks, and reports every failure at once:
 - no page scrolls sideways, at 1280 px and at a phone's 400 px: what is wider
   than the text column (an equation, a table, an API signature) wraps or
   scrolls inside its own box;
+- at 1280 px every display equation fits the text column (a wide one would
+  scroll in its own box, which the page's width cannot show);
+- every figure and animation outside a widget has a numbered caption, and
+  every chapter (a page of a numbered part) has at least two exercises, each
+  with a solution;
 - in dark mode (the reader's system preference, which the theme follows)
   every figure keeps a near-white background, so its black ink stays legible.
 
@@ -545,6 +550,54 @@ def check_width(page: Any) -> list[str]:
     return [f"the page scrolls sideways by {overflow} px at {width} px wide: {culprits}"]
 
 
+def check_equations(page: Any) -> list[str]:
+    """At desktop width every display equation fits its column, with no scrolling.
+
+    A wide equation does not widen the page (it scrolls in its own box), so
+    ``check_width`` cannot see it; a reader would still see it cut off.
+    """
+    wide = page.evaluate(
+        """() => [...document.querySelectorAll('.bd-article div.math')]
+            .map(m => [m, m.querySelector('mjx-container mjx-math')])
+            .filter(([m, tex]) => tex && tex.getBoundingClientRect().width > m.clientWidth + 1)
+            .map(([m, tex]) => `${Math.round(tex.getBoundingClientRect().width)} px in a `
+                 + `${m.clientWidth} px column: ${m.textContent.trim().slice(0, 50)}`)"""
+    )
+    return [f"display equation wider than the text column ({w})" for w in wide]
+
+
+def check_captions(page: Any) -> list[str]:
+    """Every figure and animation on the page has a numbered caption.
+
+    Widgets are live controls, not figures; an image they show is exempt.
+    """
+    bare = page.evaluate(
+        """() => [...document.querySelectorAll('.bd-article img, .bd-article div.animation')]
+            .filter(e => !e.closest('.jupyter-widgets, .widget-subarea'))
+            .filter(e => e.matches('div.animation') || !e.closest('div.animation'))
+            .filter(e => !e.closest('figure')?.querySelector('figcaption .caption-number'))
+            .map(e => (e.matches('img') ? 'image ' + (e.getAttribute('src') || '').slice(-40)
+                                         : 'animation')
+                      + ' in: ' + (e.closest('.cell')?.querySelector('.cell_input')
+                                   ?.textContent.trim().slice(0, 60) || '?'))"""
+    )
+    return [f"figure without a numbered caption: {b}" for b in bare]
+
+
+def check_exercises(page: Any, toc_page: TocPage) -> list[str]:
+    """A chapter (a numbered page) ends with exercises, each with its solution."""
+    if not toc_page.numbered:
+        return []
+    exercises = page.locator(".bd-article div.exercise.admonition").count()
+    solutions = page.locator(".bd-article div.solution.admonition").count()
+    problems = []
+    if exercises < 2:
+        problems.append(f"a chapter with {exercises} exercise(s): it needs at least two")
+    if solutions < exercises:
+        problems.append(f"{exercises} exercises but {solutions} solutions")
+    return problems
+
+
 def check_page_frame(page: Any, toc_page: TocPage) -> list[str]:
     """Title, author, chapter number, and the notebook download."""
     problems = []
@@ -650,6 +703,9 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         problems += check_links(page, site_url)
         problems += check_page_frame(page, toc_page)
         problems += check_width(page)
+        problems += check_equations(page)
+        problems += check_captions(page)
+        problems += check_exercises(page, toc_page)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         # a full-page capture of the long API page takes most of 20 s on a busy 2-core machine
         page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.png", full_page=True,
