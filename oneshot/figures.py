@@ -35,18 +35,18 @@ def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str]
     states_ax, action_ax = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
     steps = np.arange(len(demo))
     for column, label in enumerate(state_labels):
-        states_ax.plot(steps, demo.observations[:, column], label=label, lw=1.1)
+        states_ax.plot(steps, demo.observations[:, column], label=label, lw=1.2)
     actions = np.reshape(demo.actions, (len(demo), -1))[:, 0]
-    action_ax.step(steps, actions, where="post", color="tab:red", lw=1.1)
+    action_ax.step(steps, actions, where="post", color="tab:red", lw=1.2)
     for ax in (states_ax, action_ax):
         ax.axvspan(k - 0.5, k + m - 0.5, color="gold", alpha=0.35, lw=0)
-        ax.tick_params(labelsize=8)
-    states_ax.legend(fontsize=8, loc="upper right", ncol=len(state_labels))
-    states_ax.set_ylabel("state", fontsize=9)
-    states_ax.set_title(f"window $\\tau_{{{k}}}$ with m = {m}: pairs t = {k} .. {k + m - 1} "
-                        f"(one of T - m + 1 = {count})", fontsize=9)
-    action_ax.set_ylabel(action_label, fontsize=9)
-    action_ax.set_xlabel("timestep t", fontsize=9)
+        ax.tick_params(labelsize=9)
+    states_ax.legend(fontsize=9, loc="upper right", ncol=len(state_labels), framealpha=0.9)
+    states_ax.set_ylabel("state", fontsize=10)
+    states_ax.set_title(f"window $\\tau_{{{k}}}$, m = {m}: pairs t = {k} to {k + m - 1}, "
+                        f"one of T − m + 1 = {count}", fontsize=11)
+    action_ax.set_ylabel(action_label, fontsize=10)
+    action_ax.set_xlabel("timestep t", fontsize=10)
     return fig
 
 
@@ -96,7 +96,9 @@ def loss_curves(curves: list[dict], title: str) -> Figure:
     at 2 log 2 = 1.386.
     """
     samples = [point["samples"] for point in curves]
-    fig, (loss_ax, output_ax) = plt.subplots(1, 2, figsize=(11, 3.2), layout="constrained")
+    # one panel above the other, so that the figure is read at a page's width
+    fig, (loss_ax, output_ax) = plt.subplots(2, 1, figsize=(7.2, 5.4), sharex=True,
+                                             layout="constrained")
     seeds = len(curves[0]["d_loss"])
     for k in range(seeds):
         alpha = 0.9 if seeds == 1 else 0.5
@@ -111,11 +113,11 @@ def loss_curves(curves: list[dict], title: str) -> Figure:
     loss_ax.axhline(2 * np.log(2), color="gray", lw=0.8, ls="--")
     output_ax.axhline(0.5, color="gray", lw=0.8, ls="--")
     for ax, label in ((loss_ax, "loss"), (output_ax, "mean output of D")):
-        ax.set_xlabel("iterations (state-action samples)", fontsize=9)
-        ax.set_ylabel(label, fontsize=9)
-        ax.legend(fontsize=8)
-        ax.tick_params(labelsize=8)
-    fig.suptitle(title, fontsize=10)
+        ax.set_ylabel(label)
+        ax.legend(fontsize=9, loc="upper right")
+    output_ax.set_xlabel("iterations (state-action samples)")
+    output_ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
+    fig.suptitle(title, fontsize=11)
     return fig
 
 
@@ -140,18 +142,18 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
     demo_angle = np.arctan2(demo.observations[:, 1], demo.observations[:, 0])
     near = np.abs(demo.observations[:, 2] - velocity) <= band
 
-    fig, ax = plt.subplots(figsize=(6, 3.4), dpi=72, layout="constrained")
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=90, layout="constrained")
     # D stays near 1/2, so the colour scale spans the largest departure from it
     spread = max(float(np.abs(m - 0.5).max()) for m in maps)
     image = ax.imshow(maps[0], origin="lower", aspect="auto", cmap="RdBu",
                       vmin=0.5 - spread, vmax=0.5 + spread, extent=(-180, 180, -2, 2))
     ax.scatter(np.degrees(demo_angle[near]), demo.actions[near, 0], s=9, c="black",
-               label=f"expert pairs with |angular velocity - {velocity:g}| <= {band:g}")
+               label=f"expert pairs, |angular velocity − {velocity:g}| ≤ {band:g}")
     fig.colorbar(image, ax=ax, label="D(s, a): blue expert-like, red generated")
     ax.set_xlabel("pole angle (degrees, 0 = upright)")
     ax.set_ylabel("torque")
-    ax.legend(fontsize=7, loc="lower left")
-    title = ax.set_title("", fontsize=9)
+    ax.legend(fontsize=8, loc="lower left")
+    title = ax.set_title("", fontsize=11)
 
     def show(i: int):
         image.set_data(maps[i])
@@ -198,11 +200,12 @@ def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
 
 
 def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy],
-                          start_seeds: Sequence[int], steps: Sequence[int]):
+                          start_seeds: Sequence[int], steps: Sequence[int], width: float = 12.0):
     """Pick a GAN training seed and a start state; redraws the Figure 3/4 layout (live Jupyter).
 
     ``learned`` maps a training seed to its policy; each view is
-    ``oneshot.render.comparison_filmstrip`` of the expert against that policy.
+    ``oneshot.render.comparison_filmstrip`` of the expert against that policy, ``width``
+    inches wide.
     """
     import ipywidgets as widgets
 
@@ -217,7 +220,7 @@ def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy
     def redraw(change=None) -> None:
         fig = comparison_filmstrip(env_id, {"TRPO expert": expert,
                                             f"GAN, seed {training.value}": learned[training.value]},
-                                   start.value, steps)
+                                   start.value, steps, width)
         image.value = figure_png(fig)
         plt.close(fig)
 
@@ -227,11 +230,22 @@ def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy
     return widgets.VBox([training, start, image])
 
 
-def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float) -> None:
+def _setting_label(value: float) -> str:
+    """A tick label for a numeric setting: 300000 as $3 \\times 10^{5}$, never 3e+05."""
+    if value < 10_000:
+        return f"{value:g}"
+    mantissa, exponent = f"{value:.0e}".split("e")
+    power = f"10^{{{int(exponent)}}}"
+    return f"${power}$" if mantissa == "1" else rf"${mantissa} \times {power}$"
+
+
+def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float,
+                  title: str | None = None) -> None:
     """One of chapter 6's ablations: per series the mean return across seeds against the
     setting, with its 95% bootstrap interval (seeds, then episodes) and every seed's mean.
 
-    ``rows`` maps a variant's name to its study row; ``expert`` is drawn as a line.
+    ``rows`` maps a variant's name to its study row; ``expert`` is drawn as a line;
+    ``title`` names the panel (default: the ablation's title).
     """
     for number, (label, points) in enumerate(ablation.series.items()):
         if ablation.scale == "log":
@@ -250,7 +264,7 @@ def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float) 
     if ablation.scale == "log":
         ax.set_xscale("log")
         values = [value for value, _ in next(iter(ablation.series.values()))]
-        ax.set_xticks(values, [f"{v:g}" for v in values])
+        ax.set_xticks(values, [_setting_label(v) for v in values])
         ax.minorticks_off()
     else:
         labels = [str(value) for value, _ in next(iter(ablation.series.values()))]
@@ -258,16 +272,17 @@ def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float) 
     ax.axhline(expert, color="tab:green", ls="--", lw=1, label="TRPO expert")
     ax.set_xlabel(ablation.axis, fontsize=9)
     ax.set_ylabel("mean return (100 episodes per seed)", fontsize=9)
-    ax.set_title(ablation.title, fontsize=10)
-    ax.legend(fontsize=7)
+    ax.set_title(title or ablation.title, fontsize=10)
+    ax.legend(fontsize=8)
 
 
 def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str], Policy],
-                    start_seeds: Sequence[int], steps: Sequence[int]):
+                    start_seeds: Sequence[int], steps: Sequence[int], width: float = 12.0):
     """Pick a method, an ingredient and a start state; the expert against that policy.
 
     ``policies`` maps (method, ingredient) to a trained policy (chapter 6's
-    view; the layout is ``oneshot.render.comparison_filmstrip``, live in Jupyter).
+    view; the layout is ``oneshot.render.comparison_filmstrip``, ``width`` inches
+    wide, live in Jupyter).
     """
     import ipywidgets as widgets
 
@@ -288,8 +303,8 @@ def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str],
         if chosen is None:
             return
         fig = comparison_filmstrip(env_id, {"TRPO expert": expert,
-                                            f"{method.value}, {ingredient.value}": chosen},
-                                   start.value, steps)
+                                            f"{method.value}\n{ingredient.value}": chosen},
+                                   start.value, steps, width)
         image.value = figure_png(fig)
         plt.close(fig)
 

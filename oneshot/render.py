@@ -100,24 +100,29 @@ def crop_to_content(frames: np.ndarray, margin: int = 8) -> np.ndarray:
 
 
 def filmstrip(
-    frames: np.ndarray, steps: Sequence[int], title: str | None = None, width: float = 12.0,
+    frames: np.ndarray, steps: Sequence[int], title: str | None = None, width: float = 9.0,
     columns: int = 6,
 ) -> Figure:
-    """Frames at the given timesteps, ``columns`` to a row, each titled with its step."""
+    """Frames at the given timesteps, ``columns`` to a row, each titled with its step.
+
+    The book's text column shows a 9-inch figure at about three quarters of its
+    size, so the labels are set large enough to read there; more than about six
+    frames to a row get too small on a phone, so ask for fewer columns and more rows.
+    """
     rows = -(-len(steps) // columns)
     height, frame_width = frames.shape[1:3]
     panel = width / columns
     fig, axes = plt.subplots(
         rows, columns, layout="constrained", squeeze=False,
-        figsize=(width, rows * (panel * height / frame_width + 0.3) + 0.3 * bool(title)),
+        figsize=(width, rows * (panel * height / frame_width + 0.35) + 0.4 * bool(title)),
     )
     for ax in axes.flat:
         ax.set_axis_off()
     for ax, step in zip(axes.flat, steps, strict=False):
         ax.imshow(frames[step])
-        ax.set_title(f"t = {step}", fontsize=9)
+        ax.set_title(f"t = {step}", fontsize=11)
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=12)
     return fig
 
 
@@ -158,28 +163,34 @@ def explorer_view(
     """The explorer at timestep ``t``: the frame, and the states and actions with a cursor.
 
     Pass ``fig`` to draw into an existing figure or subfigure (small multiples).
+    The cursor's dots mark the values at ``t``, so a single view can be read
+    without the slider.
     """
     fig = fig or plt.figure(figsize=(9, 3), layout="constrained")
     fig.clear()
-    grid = fig.add_gridspec(2, 2, width_ratios=(1, 2.2))
+    grid = fig.add_gridspec(2, 2, width_ratios=(1, 2.4))
     frame_ax = fig.add_subplot(grid[:, 0])
     states_ax = fig.add_subplot(grid[0, 1])
     action_ax = fig.add_subplot(grid[1, 1], sharex=states_ax)
     frame_ax.imshow(episode.frame(t))
     frame_ax.set_axis_off()
-    frame_ax.set_title(f"t = {t}", fontsize=10)
+    frame_ax.set_title(f"t = {t}", fontsize=12)
     steps = np.arange(len(episode.observations))
     for column, label in enumerate(state_labels):
-        states_ax.plot(steps, episode.observations[:, column], label=label, lw=1.2)
-    states_ax.legend(fontsize=8, loc="upper right", ncol=len(state_labels))
-    states_ax.set_ylabel("state", fontsize=9)
-    action_ax.step(steps, np.reshape(episode.actions, (len(steps), -1))[:, 0], where="post",
-                   color="tab:red", lw=1.2)
-    action_ax.set_ylabel(action_label, fontsize=9)
-    action_ax.set_xlabel("timestep t", fontsize=9)
+        (line,) = states_ax.plot(steps, episode.observations[:, column], label=label, lw=1.2)
+        states_ax.plot(t, episode.observations[t, column], "o", color=line.get_color(), ms=5)
+    # above the axes, where it hides no curve
+    states_ax.legend(fontsize=10, loc="lower right", bbox_to_anchor=(1, 1), ncol=len(state_labels),
+                     frameon=False, borderaxespad=0.2)
+    states_ax.set_ylabel("state", fontsize=10)
+    actions = np.reshape(episode.actions, (len(steps), -1))[:, 0]
+    action_ax.step(steps, actions, where="post", color="tab:red", lw=1.2)
+    action_ax.plot(t, actions[t], "o", color="black", ms=5)
+    action_ax.set_ylabel(action_label, fontsize=10)
+    action_ax.set_xlabel("timestep t", fontsize=10)
     for ax in (states_ax, action_ax):
         ax.axvline(t, color="black", lw=1, alpha=0.6)
-        ax.tick_params(labelsize=8)
+        ax.tick_params(labelsize=9)
     return fig
 
 
