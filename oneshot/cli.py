@@ -172,7 +172,7 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--window", type=_count(10**6), help="window length m "
                         f"(default: {defaults.window})")
     parser.add_argument("--samples", type=_count(MAX_SAMPLES),
-                        help=f"iterations per seed (default: {defaults.samples:.0e})")
+                        help=f"iterations per seed (default: {defaults.samples:,})")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
                         help="train K seeds, SEED .. SEED+K-1, in one batched computation per "
                         "executor slot (default: 1)")
@@ -440,7 +440,7 @@ def _run_bench(args: argparse.Namespace) -> dict:
     for env_id, entry in report["environments"].items():
         row, quality = entry["median"], entry["quality"]
         missed = [name for name, met in row["meets"].items() if not met]
-        print(f"{env_id}, {args.samples:.0e} samples per seed: plain loop "
+        print(f"{env_id}, {args.samples:,} iterations per seed: plain loop "
               f"{row['plain_loop_seconds_extrapolated']} s, plain trainer "
               f"{row['plain_trainer_seconds_extrapolated']} s (both extrapolated); fast, one "
               f"seed {row['one_seed_seconds']} s ({row['one_seed_compile_seconds']} s "

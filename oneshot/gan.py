@@ -18,8 +18,8 @@ is either that minimax term itself, which saturates (vanishing gradient) when D
 confidently rejects G's actions, or the non-saturating form of Goodfellow et
 al., which is what is used in practice:
 
-    saturating:      minimise  E[log(1 - D(s, G(s)))]                  (eq. 4.6, left)
-    non-saturating:  minimise -E[log D(s, G(s))]                       (eq. 4.6, right)
+    saturating:      minimise  E[log(1 - D(s, G(s)))]             (eq. 4.6, first line)
+    non-saturating:  minimise -E[log D(s, G(s))]                  (eq. 4.6, second line)
 
 Actions.  A ``Box`` action is G's output squashed by tanh into the bounds.  A
 ``Discrete`` action enters D one-hot.  For G's action there are three choices:
@@ -228,7 +228,7 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANR
 def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
           progress: bool = False, snapshots: int = 0, compile: bool | None = None,
           threads: int = 1) -> GANResult:
-    """:func:`train_plain`'s algorithm for K seeds at once, fast (chapter 4, "What a run costs").
+    """:func:`train_plain`'s algorithm for K seeds at once, fast (the appendix, "The fast trainer").
 
     Seed k starts from the weights, and reads the windows and the noise, that
     ``train_plain(config, demos, seeds[k])`` would; the update is

@@ -66,7 +66,7 @@ GAN_MIRROR = Variant("GAN + mirror image (beyond the paper)", mirrored=True)
 BC_MIRROR = Variant("BC + mirror image (beyond the paper)", method="bc", mirrored=True)
 
 SHARED = [
-    Variant("saturating G loss (eq. 4.2)", changes={"generator_loss": "saturating"}),
+    Variant("saturating G loss", changes={"generator_loss": "saturating"}),
     Variant("m = 25, 16 windows per update", changes={"window": 25, "windows_per_update": 16}),
     Variant("m = 100, 4 windows per update", changes={"window": 100, "windows_per_update": 4}),
     Variant("16 windows per update (batch 800)", changes={"windows_per_update": 16}),
@@ -302,6 +302,18 @@ def load_study(folder: Path, part: str = "defaults") -> dict[str, list[dict]]:
     """The committed study, in study order, for the chapter's tables and plots."""
     return {env_id: [read_row(folder / env_id / f"{_slug(v.name)}.json")
                      for v in PARTS[part](env_id)] for env_id in VARIANTS}
+
+
+def markdown_name(name: str) -> str:
+    """A variant's name as a MyST table shows it, its powers of ten as math.
+
+    ``budget 10^6`` becomes ``budget $10^{6}$``, and ``3 x 10^5`` a product.
+    """
+    def power(match: re.Match) -> str:
+        factor = f"{match[1]} \\times " if match[1] else ""
+        return f"${factor}10^{{{match[2]}}}$"
+
+    return re.sub(r"(?:(\d+) x )?10\^(\d+)", power, name)
 
 
 def _slug(name: str) -> str:
