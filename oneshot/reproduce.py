@@ -43,6 +43,9 @@ PAPER_METHODS = ("trpo", "gan", "bc")
 BEYOND_METHODS = ("gan+mirror", "bc+mirror", "gail")
 """Chapter 6's rows: the same trainers on the demonstration plus its mirror image, and GAIL."""
 METHODS = PAPER_METHODS + BEYOND_METHODS
+LABELS = {"trpo": "TRPO expert", "gan": "GAN (the paper's model)", "bc": "behavioural cloning",
+          "gan+mirror": "GAN + mirror image", "bc+mirror": "BC + mirror image", "gail": "GAIL"}
+"""How the tables of chapters 5 and 6 (and ``table1.md``) name each method."""
 IMITATORS = ("gan", "bc", "gan+mirror", "bc+mirror")
 """The rows trained by ``oneshot.methods.imitate``, all seeds of a row in one unit."""
 SCHEMA = "oneshot-reproduction/2"
@@ -282,6 +285,22 @@ def load_results(path: Path) -> dict:
 # --- the tables ----------------------------------------------------------------
 
 
+def table1_markdown(results: dict) -> str:
+    """Table 1 as a bare Markdown pipe table, methods named by :data:`LABELS`.
+
+    Nothing but the table (no heading), so a page can put it under a caption of its own.
+    """
+    lines = ["| environment | method | mean ± std over episodes | std over seeds | 95% interval "
+             "| seeds × episodes |", "|" + " --- |" * 6]
+    for env_id, entry in results["environments"].items():
+        for method, row in entry["methods"].items():
+            lines.append(f"| {env_id} | {LABELS[method]} | {row['mean']:.2f} ± "
+                         f"{row['std_episodes']:.2f} | {row['std_seeds']:.2f} | "
+                         f"[{row['ci95'][0]:.1f}, {row['ci95'][1]:.1f}] | "
+                         f"{len(row['returns'])} × {len(row['returns'][0])} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_tables(out: Path, results: dict) -> None:
     """Tables 1 and 2 as CSV and Markdown beside the results."""
     mark = " (quick)" if results["quick"] else ""
@@ -301,12 +320,12 @@ def write_tables(out: Path, results: dict) -> None:
                            f"{timing['minutes_std']:.2f}", len(timing["runs"]),
                            timing["runs"][0]["measured_iterations"], f"{np.mean(rates):.0f}",
                            "yes" if timing["extrapolated"] else "no"])
-    for name, table, title in (("table1", table1, "Table 1: mean return" + mark),
-                               ("table2", table2, "Table 2: training minutes" + mark)):
+    for name, table in (("table1", table1), ("table2", table2)):
         with atomic_path(out / f"{name}.csv") as tmp, tmp.open("w", newline="") as handle:
             csv.writer(handle).writerows(table)
-        lines = [f"# {title}", "", "| " + " | ".join(table[0]) + " |",
-                 "|" + " --- |" * len(table[0])]
-        lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in table[1:]]
+    lines = ["| " + " | ".join(table2[0]) + " |", "|" + " --- |" * len(table2[0])]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in table2[1:]]
+    for name, title, body in (("table1", "Table 1: mean return", table1_markdown(results)),
+                              ("table2", "Table 2: training minutes", "\n".join(lines) + "\n")):
         with atomic_path(out / f"{name}.md") as tmp:
-            tmp.write_text("\n".join(lines) + "\n")
+            tmp.write_text(f"# {title}{mark}\n\n{body}")

@@ -34,7 +34,7 @@ def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_pa
     assert timing["gan"]["runs"][0]["measured_iterations"] == TINY.gan_timing_samples
     assert timing["trpo"]["extrapolated"] is True
     table1 = (tmp_path / "table1.md").read_text()
-    assert "(quick)" in table1 and "CartPole-v1 | gan" in table1
+    assert "(quick)" in table1 and f"| CartPole-v1 | {reproduce.LABELS['gan']} |" in table1
     assert (tmp_path / "table2.csv").read_text().count("\n") == 3  # header and two methods
     policy = reproduce.load_policy(tmp_path, "CartPole-v1", "gail", 1)
     assert policy(np.zeros((1, 4), np.float32)).shape == (1,)
