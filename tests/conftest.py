@@ -65,3 +65,18 @@ def pendulum_demo():
 
     policy = RandomPolicy("Pendulum-v1", seed=0)
     return record_demonstration("Pendulum-v1", policy, seed=0, provenance={"policy": "random"})
+
+
+# The longest scopes, handed out first: xdist (--dist loadscope) gives the scopes to the workers
+# in collection order, and a long one started last leaves the other worker idle. The site test
+# (the book's build, then every page) and the live JupyterLab run are the longest, then the
+# notebooks (pyproject.toml's testpaths list them before tests/).
+FIRST = ("tests/test_site.py", "tests/test_lab.py")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    def rank(item: pytest.Item) -> int:
+        path = item.nodeid.split("::")[0]
+        return FIRST.index(path) if path in FIRST else len(FIRST)
+
+    items.sort(key=rank)  # stable: every other test keeps its place
