@@ -66,6 +66,7 @@ A full-page screenshot of each page, in light and in dark mode, is written to
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import functools
 import http.server
@@ -179,6 +180,10 @@ def browser() -> Iterator[Any]:
         from playwright.sync_api import sync_playwright
     except ImportError:
         pytest.fail("playwright is not installed: pip install -r requirements.txt", pytrace=False)
+    # A notebook run before in this worker (nbval's kernel client, under nest_asyncio) can leave
+    # the thread marked as running an event loop, and Playwright's sync API then refuses to
+    # start. Here, in a fixture's plain code, no loop runs: the mark is stale.
+    asyncio.events._set_running_loop(None)
     with sync_playwright() as playwright:
         try:
             chromium = playwright.chromium.launch(
