@@ -19,9 +19,9 @@ import torch._dynamo
 from oneshot import gan, shipped, trpo
 from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces
-from oneshot.evaluate import evaluate
+from oneshot.evaluate import EPISODES, TEST_SEED, evaluate
 from oneshot.imitation import discriminator_loss, prepare
-from oneshot.provenance import cores, machine
+from oneshot.provenance import cores, run_record
 
 TRPO_TARGETS = {
     # environment: (minimum steps per second of the whole loop, minimum mean return)
@@ -30,14 +30,20 @@ TRPO_TARGETS = {
 }
 
 
-def bench_trpo(repeats: int = 3, progress: bool = False) -> dict:
+EVALUATION_SEEDS = {"first": TEST_SEED, "count": EPISODES}
+"""The episodes every benchmark scores its policies on (it chooses nothing)."""
+
+
+def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "") -> dict:
     """Train the tuned TRPO expert ``repeats`` times per environment (seeds 0, 1, ...).
 
     Steps per second cover the whole training loop, rollouts and updates; the
-    return is the deterministic policy's mean over the 100 evaluation episodes.
+    return is the deterministic policy's mean over the 100 test episodes.  ``command`` is
+    recorded in the report's provenance.
     """
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
-    report = {"benchmark": "trpo", "machine": machine(), "environments": {}}
+    report = {"benchmark": "trpo", "provenance": run_record(command),
+              "evaluation_seeds": EVALUATION_SEEDS, "environments": {}}
     for env_id, (speed_target, return_target) in TRPO_TARGETS.items():
         runs = []
         for seed in range(repeats):
@@ -99,7 +105,8 @@ def plain_loop_seconds(env_id: str, demo: Demonstration, samples: int) -> float:
 
 
 def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 500_000,
-              quality_samples: int = 1_000_000, progress: bool = False) -> dict:
+              quality_samples: int = 1_000_000, progress: bool = False, command: str = ""
+              ) -> dict:
     """Time the GAN four ways in one run, and compare the fast path's policies with the plain ones.
 
     Per environment and repeat, in this order: :func:`plain_loop_seconds` and
@@ -112,13 +119,14 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
     process would, with inductor's on-disk cache, and
     :func:`cold_compile_seconds` times a first compilation without it.  Quality: five seeds of
     each trainer at ``quality_samples``, every policy scored over the 100
-    evaluation episodes; the two agree when their mean returns differ by no
+    test episodes; the two agree when their mean returns differ by no
     more than the larger of their spreads over seeds (standard deviations).
     """
     plain_samples = min(plain_samples, samples)
     threads = min(cores(), 5)
-    torch.set_num_threads(1)  # what the machine record shows: the baselines' and one seed's
-    report = {"benchmark": "gan", "machine": machine(), "samples": samples,
+    torch.set_num_threads(1)  # what the provenance shows: the baselines' and one seed's
+    report = {"benchmark": "gan", "provenance": run_record(command),
+              "evaluation_seeds": EVALUATION_SEEDS, "samples": samples,
               "plain_samples": plain_samples, "quality_samples": quality_samples,
               "five_seed_threads": threads, "targets": GAN_TARGETS, "environments": {}}
     for env_id in ("CartPole-v1", "Pendulum-v1"):

@@ -67,7 +67,7 @@ def _seed(text: str) -> int:
 
 
 def _add_evaluate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.evaluate import EPISODES, EVALUATION_SEED, MAX_EPISODES
+    from oneshot.evaluate import EPISODES, MAX_EPISODES, TEST_SEED
 
     parser.add_argument("--env", required=True, help="gymnasium environment id, e.g. CartPole-v1")
     parser.add_argument(
@@ -77,8 +77,9 @@ def _add_evaluate(parser: argparse.ArgumentParser) -> None:
         "--episodes", type=_count(MAX_EPISODES), default=EPISODES, help="default: %(default)s"
     )
     parser.add_argument(
-        "--seed", type=_seed, default=EVALUATION_SEED,
-        help="episode i starts from reset(seed=SEED+i); default: %(default)s",
+        "--seed", type=_seed, default=TEST_SEED,
+        help="episode i starts from reset(seed=SEED+i); default: %(default)s, the test "
+        "episodes (2000000 on are the validation episodes)",
     )
 
 
@@ -109,6 +110,7 @@ def _add_expert(parser: argparse.ArgumentParser) -> None:
 
 def _run_expert(args: argparse.Namespace) -> dict:
     from oneshot.methods import train_expert
+    from oneshot.provenance import run_record
 
     result, evaluation = train_expert(args.env, args.seed, args.steps, args.out / "expert.pt",
                                       {"command": args.command_line}, progress=True)
@@ -116,8 +118,8 @@ def _run_expert(args: argparse.Namespace) -> dict:
         "env": args.env, "seed": args.seed, "steps": result.steps,
         "seconds": round(result.seconds, 2),
         "steps_per_second": round(result.steps / result.seconds),
-        "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
-        "eval_std": evaluation.std, "command": args.command_line,
+        "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
+        "eval_std": evaluation.std, "provenance": run_record(args.command_line),
     }
     write_json(args.out / "curve.json", result.curve)
     write_json(args.out / "summary.json", summary)
@@ -219,7 +221,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     provenance = {"command": args.command_line, "demo": str(demo_path)}
     start = time.perf_counter()
     with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
-                      progress=True) as sweep:
+                      progress=True, command=args.command_line) as sweep:
         if (args.out / outputs[-1]).exists() and not args.overwrite:
             raise OneshotError(f"{args.out / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:
@@ -229,7 +231,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
                   np.array_split(seeds, min(len(seeds), sweep.slots))]
         units = [methods.imitation_unit(
             f"units/seeds{group[0]}-{group[-1]}", method, args.env, demo, group, overrides,
-            [f"policy_seed{seed}.pt" for seed in group], 0, provenance) for group in groups]
+            [f"policy_seed{seed}.pt" for seed in group], None, provenance) for group in groups]
         _refuse_other_groups(args.out, units)
         if args.overwrite:
             sweep.forget(units)
@@ -283,6 +285,7 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
 
 def _run_gail(args: argparse.Namespace) -> dict:
     from oneshot.methods import train_gail
+    from oneshot.provenance import run_record
     from oneshot.symmetry import augment, mirror
 
     demo_path, demo = _demonstration(args)
@@ -295,8 +298,8 @@ def _run_gail(args: argparse.Namespace) -> dict:
     summary = {
         "env": args.env, "seed": args.seed, "steps": agent.steps,
         "seconds": round(agent.seconds, 2), "demo": str(demo_path), "mirror": args.mirror,
-        "eval_episodes": len(evaluation.returns), "eval_mean": evaluation.mean,
-        "eval_std": evaluation.std, "command": args.command_line,
+        "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
+        "eval_std": evaluation.std, "provenance": run_record(args.command_line),
     }
     write_json(args.out / "curve.json", agent.curve)
     write_json(args.out / "summary.json", summary)
@@ -370,7 +373,8 @@ def _run_study(args: argparse.Namespace) -> dict:
     if args.seeds:
         budget = replace(budget, seeds=args.seeds)
     rows = run_study(args.out, args.env or list(VARIANTS), part=args.part, budget=budget,
-                     executor=sweeps.executor(args.executor, args.address), progress=True)
+                     executor=sweeps.executor(args.executor, args.address), progress=True,
+                     command=args.command_line)
     for env_id, env_rows in rows.items():
         for row in env_rows:
             print(f"{env_id:12s} {row['name']:38s} mean {row['mean']:8.2f} "
@@ -428,7 +432,8 @@ def _run_bench(args: argparse.Namespace) -> dict:
     from oneshot import bench
 
     if args.which == "trpo":
-        report = bench.bench_trpo(repeats=args.repeats, progress=True)
+        report = bench.bench_trpo(repeats=args.repeats, progress=True,
+                                    command=args.command_line)
         for env_id, row in report["environments"].items():
             verdict = "meets" if row["meets_targets"] else "MISSES"
             print(f"{env_id}: median {row['median_steps_per_second']} steps/s "
@@ -436,7 +441,8 @@ def _run_bench(args: argparse.Namespace) -> dict:
                   f"return {row['median_eval_mean']} (target {row['target_eval_mean']}): "
                   f"{verdict}")
         return report
-    report = bench.bench_gan(repeats=args.repeats, samples=args.samples, progress=True)
+    report = bench.bench_gan(repeats=args.repeats, samples=args.samples, progress=True,
+                                 command=args.command_line)
     for env_id, entry in report["environments"].items():
         row, quality = entry["median"], entry["quality"]
         missed = [name for name, met in row["meets"].items() if not met]

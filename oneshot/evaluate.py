@@ -5,6 +5,14 @@ policy in the simulator, averaged over 100 episodes".  :func:`evaluate` runs
 those episodes side by side in one vector environment, episode i starting
 from ``reset(seed=seed + i)``, so every method in the book is scored on the
 very same 100 start states, and a rerun gives the same numbers.
+
+Two sets of episodes never meet.  Every choice the book makes (chapter 4's
+study, chapter 6's ablations, the expert's settings) is scored on the
+*validation* episodes, from ``reset(seed=VALIDATION_SEED)`` on; the tables
+that report (Table 1, the extended table, the verdicts) on the *test*
+episodes, from ``TEST_SEED`` on, which no choice has seen.  A table that
+reports the best of several variants on the episodes that chose it would be
+biased upward.
 """
 
 from dataclasses import dataclass
@@ -18,10 +26,13 @@ from oneshot.policies import Policy
 
 EPISODES = 100
 """The paper's number of evaluation episodes."""
-EVALUATION_SEED = 1_000_000
-"""First episode seed of every evaluation, far from the seeds used for training."""
+TEST_SEED = 1_000_000
+"""First reset seed of the test episodes, far from the seeds of any demonstration."""
+VALIDATION_SEED = 2_000_000
+"""First reset seed of the validation episodes, on which every choice is made."""
 MAX_EPISODES = 1_000_000
-"""More episodes than any table needs; beyond it a typo would run for days."""
+"""More episodes than any table needs (beyond it a typo would run for days); from
+TEST_SEED, at most this many never reach VALIDATION_SEED."""
 _MAX_PARALLEL = 100
 
 
@@ -35,6 +46,11 @@ class Evaluation:
     lengths: np.ndarray
 
     @property
+    def seeds(self) -> dict:
+        """The episodes' reset seeds, ``{"first": seed, "count": episodes}``."""
+        return {"first": self.seed, "count": len(self.returns)}
+
+    @property
     def mean(self) -> float:
         return float(self.returns.mean())
 
@@ -44,11 +60,10 @@ class Evaluation:
         return float(self.returns.std())
 
     def summary(self) -> dict:
-        """A JSON-ready record: env, episodes, mean, std, returns."""
+        """A JSON-ready record: env, the episodes' seeds, mean, std, returns."""
         return {
             "env": self.env_id,
-            "episodes": len(self.returns),
-            "seed": self.seed,
+            "evaluation_seeds": self.seeds,
             "mean": self.mean,
             "std": self.std,
             "returns": [float(r) for r in self.returns],
@@ -59,7 +74,7 @@ def evaluate(
     env_id: str,
     policy: Policy,
     episodes: int = EPISODES,
-    seed: int = EVALUATION_SEED,
+    seed: int = TEST_SEED,
     progress: bool = False,
 ) -> Evaluation:
     """Run ``policy`` for ``episodes`` episodes seeded ``seed, seed+1, ...``.

@@ -70,7 +70,8 @@ class GAILConfig:
 
     env_id: str
     total_steps: int = 300_000
-    """Environment steps to train for, summed over the parallel environments."""
+    """Environment steps to train for, summed over the parallel environments
+    (:func:`default_config` gives the expert's own budget)."""
     reward: str = "gail"
     """The reward read off D: 'gail', -log(1 - D), or 'logit', log D - log(1 - D)."""
     discriminator_hidden: tuple[int, ...] = paper.NETWORK["hidden"]
@@ -105,25 +106,23 @@ class GAILConfig:
             policy, env_id=self.env_id, total_steps=self.total_steps, seed=self.seed))
 
 
-# Settings found in chapter 6's measurements; any other environment starts from the defaults.
-TUNED: dict[str, dict] = {
-    "CartPole-v1": dict(total_steps=200_000),
-    "Pendulum-v1": dict(total_steps=2_000_000),
-}
-
-
 def default_config(env_id: str, **overrides) -> GAILConfig:
-    """The tuned settings for ``env_id``, with ``overrides`` applied.
+    """GAIL on ``env_id`` with nothing chosen for it, with ``overrides`` applied.
 
-    An override that is not a GAIL setting is a TRPO one, e.g. ``max_kl=0.02``.
+    The reward is Ho and Ermon's, D is the paper's, the policy is trained by the
+    expert's TRPO settings (``trpo.default_config``) for the expert's own budget:
+    as many steps as the expert took to learn from the true reward.  No setting
+    was picked by scoring GAIL.  An override that is not a GAIL setting is a
+    TRPO one, e.g. ``max_kl=0.02``.
     """
     env_spaces(env_id)
-    settings = {**TUNED.get(env_id, {}), **overrides}
+    settings = dict(overrides)
     own = {f.name for f in fields(GAILConfig)}
     policy = {k: settings.pop(k) for k in list(settings) if k not in own}
     if unknown := sorted(set(policy) - {f.name for f in fields(TRPOConfig)}):
         raise OneshotError(f"{unknown[0]!r} is neither a GAIL nor a TRPO setting")
     base = settings.pop("policy", None) or trpo.default_config(env_id)
+    settings.setdefault("total_steps", base.total_steps)
     return GAILConfig(env_id, **settings, policy=replace(base, **policy))
 
 

@@ -83,12 +83,13 @@ DISCRETE_INPUTS = ("straight-through", "gumbel", "softmax")
 class GANConfig(ImitationConfig):
     """Every setting of one GAN run: the shared ones, and the two only a GAN has.
 
-    The defaults are chapter 4's study's.
+    The defaults are the base of chapter 4's study (``oneshot.study.BASE``);
+    :func:`default_config` applies the study's choice for the environment.
     """
 
     generator_loss: str = "non-saturating"
     """'non-saturating' or 'saturating', the two forms of eq. 4.6."""
-    discrete_input: str = "gumbel"
+    discrete_input: str = "straight-through"
     """How G's discrete action enters D: 'straight-through', 'gumbel' or 'softmax'."""
 
     def __post_init__(self) -> None:
@@ -99,10 +100,23 @@ class GANConfig(ImitationConfig):
             raise OneshotError(f"discrete_input must be one of {DISCRETE_INPUTS}")
 
 
+CHOSEN: dict[str, dict] = {
+    "CartPole-v1": {},
+    "Pendulum-v1": {},
+}
+"""Per environment, the settings chapter 4's study chose on the validation episodes: the
+change of its best variant against the base (``oneshot.study.chosen_variant``; a test
+holds this to the committed study).  Any other environment runs the base."""
+
+LITERAL = {"generator_loss": "saturating", "discrete_input": "softmax"}
+"""The paper's eq. (2) read literally (chapter 5): G minimises the very term D maximises,
+the saturating form, and a discrete G hands D its action probabilities as they are."""
+
+
 def default_config(env_id: str, **overrides) -> GANConfig:
-    """The study's defaults for ``env_id``, with ``overrides`` applied."""
+    """The study's choice for ``env_id`` (:data:`CHOSEN`), with ``overrides`` applied."""
     env_spaces(env_id)
-    return with_settings(GANConfig(env_id), overrides)
+    return with_settings(GANConfig(env_id), {**CHOSEN.get(env_id, {}), **overrides})
 
 
 def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,

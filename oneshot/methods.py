@@ -24,7 +24,7 @@ from oneshot import bc, gail, gan, imitation, shipped, trpo
 from oneshot.checkpoints import read_checkpoint
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import EPISODES, Evaluation, evaluate
+from oneshot.evaluate import EPISODES, TEST_SEED, Evaluation, evaluate
 from oneshot.policies import Policy, RandomPolicy
 from oneshot.sweeps import Unit, Worker
 from oneshot.symmetry import augment, mirror
@@ -52,6 +52,14 @@ def imitation_config(method: str, env_id: str, settings: dict | None = None) -> 
     return json.loads(json.dumps(asdict(module.default_config(env_id, **(settings or {})))))
 
 
+def learner_config(learner: str, env_id: str, seed: int, steps: int | None) -> dict:
+    """Every setting of a TRPO expert or a GAIL run (``learner``: 'trpo' or 'gail') for
+    ``steps`` (None: the tuned budget), as JSON, for a unit's key like :func:`imitation_config`."""
+    module = {"trpo": trpo, "gail": gail}[learner]
+    budget = {} if steps is None else {"total_steps": steps}
+    return json.loads(json.dumps(asdict(module.default_config(env_id, seed=seed, **budget))))
+
+
 def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Sequence[int],
             settings: dict | None = None, policy_files: Sequence[Path] | None = None,
             provenance: dict | None = None, progress: bool = False, threads: int = 1
@@ -74,26 +82,31 @@ def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Seq
 
 
 def train_expert(env_id: str, seed: int, steps: int | None, expert_file: Path,
-                 provenance: dict, episodes: int = EPISODES, progress: bool = False
-                 ) -> tuple[trpo.TRPOResult, Evaluation]:
+                 provenance: dict, episodes: int = EPISODES, evaluation_seed: int = TEST_SEED,
+                 progress: bool = False) -> tuple[trpo.TRPOResult, Evaluation]:
     """Train a TRPO expert (chapter 2) for ``steps`` (None: the tuned budget), evaluate its
-    deterministic policy over ``episodes`` episodes, and save it to ``expert_file``."""
+    deterministic policy over ``episodes`` episodes from ``reset(seed=evaluation_seed)``, and
+    save it to ``expert_file``."""
     budget = {} if steps is None else {"total_steps": steps}
     result = trpo.train(trpo.default_config(env_id, seed=seed, **budget), progress=progress)
-    evaluation = evaluate(env_id, result.policy(), episodes=episodes, progress=progress)
+    evaluation = evaluate(env_id, result.policy(), episodes=episodes, seed=evaluation_seed,
+                          progress=progress)
     trpo.save_expert(result, expert_file, provenance)
     return result, evaluation
 
 
 def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: int | None,
                policy_file: Path, provenance: dict, episodes: int = EPISODES,
-               progress: bool = False) -> tuple[gail.GAILResult, Evaluation]:
+               evaluation_seed: int = TEST_SEED, progress: bool = False
+               ) -> tuple[gail.GAILResult, Evaluation]:
     """Imitate ``demos`` by GAIL (chapter 6) for ``steps`` environment steps (None: the
-    tuned budget), evaluate the policy over ``episodes`` episodes, and save it."""
+    tuned budget), evaluate the policy over ``episodes`` episodes from
+    ``reset(seed=evaluation_seed)``, and save it."""
     budget = {} if steps is None else {"total_steps": steps}
     result = gail.train(gail.default_config(env_id, seed=seed, **budget), list(demos),
                         progress=progress)
-    evaluation = evaluate(env_id, result.policy(), episodes=episodes, progress=progress)
+    evaluation = evaluate(env_id, result.policy(), episodes=episodes, seed=evaluation_seed,
+                          progress=progress)
     gail.save_policy(result, policy_file, provenance)
     return result, evaluation
 
@@ -102,13 +115,15 @@ def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: in
 
 
 def imitation_unit(name: str, method: str, env_id: str, demo: Demonstration,
-                   seeds: Sequence[int], settings: dict, policies: Sequence[str], episodes: int,
-                   provenance: dict) -> Unit:
+                   seeds: Sequence[int], settings: dict, policies: Sequence[str],
+                   evaluation_seeds: dict | None, provenance: dict) -> Unit:
     """The unit of work that :func:`imitation_task` runs: its key holds every setting of
-    ``method`` (:func:`imitation_config`) and the demonstration's digest."""
+    ``method`` (:func:`imitation_config`), the demonstration's digest and the episodes
+    every policy is scored on, ``{"first": seed, "count": episodes}`` (None: none)."""
     unit_settings = {"env": env_id, "method": method, "seeds": list(seeds), "settings": settings,
                      "config": imitation_config(method, env_id, settings),
-                     "episodes": episodes, "policies": list(policies), "demo": demo.digest()}
+                     "evaluation_seeds": evaluation_seeds, "policies": list(policies),
+                     "demo": demo.digest()}
     inputs = {"demos": [demo], "provenance": provenance}
     return Unit(name, imitation_task, unit_settings, lambda: inputs)
 
@@ -116,15 +131,18 @@ def imitation_unit(name: str, method: str, env_id: str, demo: Demonstration,
 def imitation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """A unit: :func:`imitate` ``settings['method']`` from ``settings['seeds']`` on
     ``inputs['demos']``, each seed's policy saved to its path in ``settings['policies']``,
-    then evaluated over ``settings['episodes']`` episodes (none when 0)."""
+    then evaluated on the episodes ``settings['evaluation_seeds']`` names (if any)."""
     env_id, seeds = settings["env"], settings["seeds"]
     files = [worker.folder / path for path in settings["policies"]]
     result = imitate(settings["method"], env_id, inputs["demos"], seeds, settings["settings"],
                      files, inputs.get("provenance", {}), progress=worker.progress,
                      threads=min(worker.threads, len(seeds)))
-    returns = [evaluate(env_id, result.policy(k), episodes=settings["episodes"]).returns.tolist()
-               for k in range(len(seeds))] if settings["episodes"] else []
+    episodes = settings["evaluation_seeds"]
+    returns = [evaluate(env_id, result.policy(k), episodes=episodes["count"],
+                        seed=episodes["first"]).returns.tolist()
+               for k in range(len(seeds))] if episodes else []
     return {"method": settings["method"], "seeds": seeds, "samples": result.samples,
+            "evaluation_seeds": episodes,
             "seconds": result.seconds, "compile_seconds": result.compile_seconds,
             "config": asdict(result.config), "curves": result.curves, "returns": returns}
 
@@ -134,32 +152,27 @@ def expert_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     from ``reset(seed=settings['demo_seed'])`` into ``demos/ENV.npz``."""
     env_id = settings["env"]
     expert_file = worker.folder / "experts" / env_id / "expert.pt"
+    episodes = settings["evaluation_seeds"]
     result, evaluation = train_expert(env_id, settings["seed"], settings["steps"], expert_file,
-                                      inputs.get("provenance", {}), settings["episodes"],
-                                      worker.progress)
+                                      inputs.get("provenance", {}), episodes["count"],
+                                      episodes["first"], worker.progress)
     demo = record_demonstration(env_id, result.policy(), settings["demo_seed"],
                                 {"policy": f"TRPO expert {expert_file.name} of this unit"})
     demo.save(worker.folder / "demos" / f"{env_id}.npz")
     return {"steps": result.steps, "seconds": result.seconds, "curve": result.curve,
-            "demo_seed": demo.seed, "demo_return": demo.total_return, **_scores(evaluation)}
+            "demo_seed": demo.seed, "demo_return": demo.total_return, **evaluation.summary()}
 
 
 def gail_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """A unit: :func:`train_gail` from ``settings['seed']`` into ``settings['policy']``."""
+    episodes = settings["evaluation_seeds"]
     result, evaluation = train_gail(settings["env"], inputs["demos"], settings["seed"],
                                     settings["steps"], worker.folder / settings["policy"],
-                                    inputs.get("provenance", {}), settings["episodes"],
-                                    worker.progress)
+                                    inputs.get("provenance", {}), episodes["count"],
+                                    episodes["first"], worker.progress)
     return {"method": "gail", "seed": settings["seed"], "steps": result.agent.steps,
             "seconds": result.agent.seconds, "config": asdict(result.config),
-            "curve": result.agent.curve, **_scores(evaluation)}
-
-
-def _scores(evaluation: Evaluation) -> dict:
-    """An evaluation's summary, its seed named so that it is not taken for a training seed."""
-    summary = evaluation.summary()
-    summary["evaluation_seed"] = summary.pop("seed")
-    return summary
+            "curve": result.agent.curve, **evaluation.summary()}
 
 
 def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:

@@ -40,8 +40,13 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def run_record(command: str) -> dict:
-    """The machine, the packages, the git commit (and files modified against it), the command."""
+def code_record(command: str) -> dict:
+    """The code a number was made with: the git commit, whether the tree was dirty (and
+    which tracked files were modified against the commit), the package versions, the command.
+
+    Taken once by the process that starts a run, so a unit run on a Ray worker
+    without a checkout records the commit its driver shipped.
+    """
     root = Path(__file__).resolve().parent.parent
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
@@ -53,5 +58,10 @@ def run_record(command: str) -> dict:
         commit, modified = "unknown", None
     packages = {name: metadata.version(name) for name in
                 ("torch", "gymnasium", "numpy", "oneshot")}
-    return {"git_commit": commit, "git_modified_files": modified, "packages": packages,
-            **machine(), "command": command, "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+    return {"git_commit": commit, "git_dirty": bool(modified) if modified is not None else None,
+            "git_modified_files": modified, "packages": packages, "command": command}
+
+
+def run_record(command: str) -> dict:
+    """:func:`code_record` and :func:`machine` together: where a number made here came from."""
+    return {**code_record(command), **machine()}

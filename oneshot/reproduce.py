@@ -1,11 +1,15 @@
 """The paper's Tables 1 and 2, regenerated end to end (chapters 5 and 6; ``oneshot reproduce``).
 
 Per environment the protocol is: the TRPO expert (the shipped one, or one
-retrained with ``retrain_expert``) and its single demonstration; the GAN and
-behavioural cloning trained on it for the budget, from several seeds, and
-(chapter 6's rows) both again on the demonstration plus its mirror image,
-and GAIL; every policy, the expert included, scored over the evaluation
-episodes; and Table 2's timing of 10^7 iterations, several runs each for TRPO and for the GAN.
+retrained with ``retrain_expert``) and its single demonstration; the GAN, in
+two readings (eq. (2) taken literally, and the settings chapter 4's study
+chose on the validation episodes), and behavioural cloning trained on it for
+the budget, from several seeds, and (chapter 6's rows) GAN and BC again on
+the demonstration plus its mirror image, and GAIL; every policy, the expert
+included, scored over the *test* episodes (``oneshot.evaluate.TEST_SEED``),
+which no choice has seen, from training seeds the study never used
+(:data:`TRAINING_SEED` on); and Table 2's timing of 10^7 iterations, several
+runs each for TRPO and for the GAN.
 For TRPO an iteration is one environment step; 10^7 of them do not fit the
 time budget, so a shorter run is timed and extrapolated linearly, and the
 table says so and shows the measured throughput.
@@ -26,29 +30,38 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from oneshot import gan, methods, paper, shipped, trpo
+from oneshot import gan, methods, paper, shipped, study, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import evaluate, return_statistics
+from oneshot.evaluate import TEST_SEED, evaluate, return_statistics
 from oneshot.files import atomic_path, write_json
 from oneshot.policies import Policy
-from oneshot.provenance import run_record
 from oneshot.sweeps import Executor, Sweep, Unit, Worker, read_record
 
 ENVIRONMENTS = paper.ENVIRONMENTS
-PAPER_METHODS = ("trpo", "gan", "bc")
-"""Chapter 5's Table 1: the expert, the paper's model, and behavioural cloning."""
+PAPER_METHODS = ("trpo", "gan-literal", "gan", "bc")
+"""Chapter 5's Table 1: the expert, the paper's model in two readings, and behavioural
+cloning."""
 BEYOND_METHODS = ("gan+mirror", "bc+mirror", "gail")
 """Chapter 6's rows: the same trainers on the demonstration plus its mirror image, and GAIL."""
 METHODS = PAPER_METHODS + BEYOND_METHODS
-LABELS = {"trpo": "TRPO expert", "gan": "GAN (the paper's model)", "bc": "behavioural cloning",
+LABELS = {"trpo": "TRPO expert", "gan-literal": "GAN, literal eq. (2)",
+          "gan": "GAN, chosen on validation episodes", "bc": "behavioural cloning",
           "gan+mirror": "GAN + mirror image", "bc+mirror": "BC + mirror image", "gail": "GAIL"}
 """How the tables of chapters 5 and 6 (and ``table1.md``) name each method."""
-IMITATORS = ("gan", "bc", "gan+mirror", "bc+mirror")
-"""The rows trained by ``oneshot.methods.imitate``, all seeds of a row in one unit."""
-SCHEMA = "oneshot-reproduction/2"
+LITERAL_SETTINGS = {**{name: value for name, value in study.BASE.items() if name != "samples"},
+                    **gan.LITERAL}
+"""The literal GAN's settings: eq. (2) as written (``oneshot.gan.LITERAL``), and for each
+setting the paper leaves open, the study's base, the plainest choice."""
+IMITATORS = {"gan-literal": ("gan", LITERAL_SETTINGS), "gan": ("gan", {}), "bc": ("bc", {}),
+             "gan+mirror": ("gan+mirror", {}), "bc+mirror": ("bc+mirror", {})}
+"""The rows trained by ``oneshot.methods.imitate``, all seeds of a row in one unit: each
+row's method and its settings against the defaults (the study's choice)."""
+TRAINING_SEED = 1_000
+"""The reported runs train from seeds TRAINING_SEED, TRAINING_SEED + 1, ...: the study's
+choices were made on seeds 0 to 4, and a table must not report the seeds that chose."""
+SCHEMA = "oneshot-reproduction/3"
 
 
 @dataclass(frozen=True)
@@ -89,7 +102,7 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
     ``out`` is claimed for the whole run (``oneshot.files.claim_folder``): a
     second run into it, with any arguments, is refused while this one lives.
     """
-    with Sweep(out, executor, progress) as sweep:
+    with Sweep(out, executor, progress, command) as sweep:
         sweep.check_arguments({"budget": asdict(budget), "envs": list(envs),
                                "retrain_expert": retrain_expert})
         if retrain_expert:
@@ -100,10 +113,7 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
         sweep.run([unit for env_id in envs
                    for unit in timing_units(out, env_id, budget, retrain_expert)],
                   concurrency=1, desc="timing")
-    # as every unit's training sets it (oneshot.envs.seed_everything), so that the
-    # provenance reports it even when every unit was already done
-    torch.set_num_threads(1)
-    results = summarise(out, budget, envs, command)
+    results = summarise(out, budget, envs)
     write_json(out / "results.json", results)
     write_tables(out, results)
     return results
@@ -117,11 +127,21 @@ def _policy_path(env_id: str, method: str, seed: int) -> str:
     return f"policies/{env_id}/{method}_seed{seed}.pt"
 
 
+def training_seeds(budget: Budget) -> list[int]:
+    """The reported runs' training seeds, disjoint from the study's."""
+    return list(range(TRAINING_SEED, TRAINING_SEED + budget.seeds))
+
+
+def _test_episodes(budget: Budget) -> dict:
+    return {"first": TEST_SEED, "count": budget.episodes}
+
+
 def expert_unit(env_id: str, budget: Budget) -> Unit:
     """A new TRPO expert, its evaluation and its demonstration, from the shipped one's start."""
     demo_seed = Demonstration.load(shipped.demo_path(env_id), env_id).seed
     settings = {"env": env_id, "seed": 0, "steps": budget.expert_steps,
-                "episodes": budget.episodes, "demo_seed": demo_seed}
+                "config": methods.learner_config("trpo", env_id, 0, budget.expert_steps),
+                "evaluation_seeds": _test_episodes(budget), "demo_seed": demo_seed}
     return Unit(_unit(f"{env_id}-trpo"), methods.expert_task, settings,
                 lambda: {"provenance": {"command": "reproduce --retrain-expert"}})
 
@@ -135,23 +155,26 @@ def _demonstration(out: Path, env_id: str, retrained: bool) -> Demonstration:
 def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> list[Unit]:
     """The shipped expert's evaluation (unless retrained), each imitator's seeds and GAIL's."""
     demo = _demonstration(out, env_id, retrained)
-    learns = {"env": env_id, "demo": demo.digest(), "episodes": budget.episodes}
+    learns = {"env": env_id, "demo": demo.digest(), "evaluation_seeds": _test_episodes(budget)}
     inputs = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
     units = []
     if not retrained:
         expert = shipped.expert_dir(env_id) / "expert.pt"
         units.append(Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
-                          {"env": env_id, "episodes": budget.episodes,
+                          {"env": env_id, "evaluation_seeds": _test_episodes(budget),
                            "expert": hashlib.sha256(expert.read_bytes()).hexdigest()}))
-    seeds = list(range(budget.seeds))
-    for method in IMITATORS:
+    seeds = training_seeds(budget)
+    for row, (method, settings) in IMITATORS.items():
         units.append(methods.imitation_unit(
-            _unit(f"{env_id}-{method}"), method, env_id, demo, seeds, {"samples": budget.samples},
-            [_policy_path(env_id, method, s) for s in seeds], budget.episodes,
+            _unit(f"{env_id}-{row}"), method, env_id, demo, seeds,
+            {**settings, "samples": budget.samples},
+            [_policy_path(env_id, row, s) for s in seeds], _test_episodes(budget),
             inputs["provenance"]))
     for seed in seeds:  # one unit per seed: each is minutes of acting in the environment
         units.append(Unit(_unit(f"{env_id}-gail-seed{seed}"), methods.gail_task,
                           {**learns, "seed": seed, "steps": budget.gail_steps,
+                           "config": methods.learner_config("gail", env_id, seed,
+                                                            budget.gail_steps),
                            "policy": _policy_path(env_id, "gail", seed)},
                           lambda s=seed: {**inputs, "provenance": {"seed": s,
                                                                    "demo_seed": demo.seed}}))
@@ -173,7 +196,8 @@ def timing_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> lis
 
 
 def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
-    """One trained policy of a reproduction in ``out`` (any method but the expert)."""
+    """One trained policy of a reproduction in ``out`` (any method but the expert), by its
+    training seed (:func:`training_seeds`)."""
     return methods.load_policy(str(out / _policy_path(env_id, method, seed)), env_id)
 
 
@@ -181,10 +205,10 @@ def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
 
 
 def expert_evaluation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
-    """The shipped expert over the evaluation episodes."""
-    env_id = settings["env"]
+    """The shipped expert over the test episodes."""
+    env_id, episodes = settings["env"], settings["evaluation_seeds"]
     expert = trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
-    return evaluate(env_id, expert, episodes=settings["episodes"],
+    return evaluate(env_id, expert, episodes=episodes["count"], seed=episodes["first"],
                     progress=worker.progress).summary()
 
 
@@ -214,8 +238,12 @@ def _timing(method: str, run_index: int, iterations: int, seconds: float) -> dic
 # --- the results file --------------------------------------------------------
 
 
-def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) -> dict:
-    """Collect the units into one results record (schema ``oneshot-reproduction/2``).
+def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
+    """Collect the units into one results record (schema ``oneshot-reproduction/3``).
+
+    It is made of the units alone: ``made_by`` lists the commits and CPUs that
+    made them, with how many units each, so a summary made again from the same
+    units is the same file, stamped by no one.
 
     ``environments[env]["methods"][method]`` holds ``returns`` (per seed, per
     episode), ``seed_means``, ``mean``, ``std_episodes`` (over all episodes,
@@ -226,13 +254,14 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
     """
     units = out / "units"
     results = {"schema": SCHEMA, "quick": budget.quick, "budget": asdict(budget),
-               "provenance": run_record(command), "environments": {}}
+               "training_seeds": training_seeds(budget), "evaluation_seeds": _test_episodes(budget),
+               "made_by": made_by(sorted(units.glob("*.json"))), "environments": {}}
     for env_id in envs:
         methods = {}
         for method in METHODS:
             if method == "gail":
                 runs = [read_unit(units / f"{env_id}-gail-seed{s}.json")
-                        for s in range(budget.seeds)]
+                        for s in training_seeds(budget)]
                 row = return_statistics([run["returns"] for run in runs])
                 row["train_minutes"] = sum(run["seconds"] for run in runs) / 60
                 row["env_steps"] = [run["steps"] for run in runs]
@@ -255,6 +284,17 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...], command: str) ->
                               "extrapolated": any(r["extrapolated"] for r in runs)}
         results["environments"][env_id] = {"methods": methods, "timing": timing}
     return results
+
+
+def made_by(paths: list[Path]) -> list[dict]:
+    """The commits (dirty or not) and CPUs that made these unit records, with a count each."""
+    counts: dict[tuple, int] = {}
+    for path in paths:
+        made = read_unit(path)["unit"].get("provenance", {})
+        key = (made.get("git_commit", "unknown"), made.get("git_dirty"), made.get("cpu"))
+        counts[key] = counts.get(key, 0) + 1
+    return [{"git_commit": commit, "git_dirty": dirty, "cpu": cpu, "units": count}
+            for (commit, dirty, cpu), count in sorted(counts.items(), key=str)]
 
 
 def read_unit(path: Path) -> dict:

@@ -4,8 +4,11 @@ The paper fixes the networks (2 x 32 units) and Adam's learning rate, and
 leaves open the window length m, the batch, the generator's loss, how a
 discrete action enters D, and which episode is the demonstration.  Each
 variant below changes one of these against a fixed base, and is trained for
-the full budget from five seeds, evaluated over the 100 evaluation episodes
-per seed.  ``python -m oneshot study --out DIR`` runs it, and with
+the full budget from five seeds, evaluated per seed over the 100 *validation*
+episodes (``oneshot.evaluate.VALIDATION_SEED``): every choice made here is
+made on them, and the tables that report (``oneshot.reproduce``) score the
+chosen settings on the test episodes, from other training seeds.
+``python -m oneshot study --out DIR`` runs it, and with
 ``--part ablations`` chapter 6's ablations (:data:`ABLATIONS`: the window
 length, the number of demonstrations, the budget, the mirror image, and
 Pendulum's start state), whose points are variants too.  Each variant is
@@ -25,7 +28,7 @@ import numpy as np
 from oneshot import methods, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import EPISODES, evaluate
+from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate
 from oneshot.sweeps import Executor, Sweep, Unit, Worker
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
@@ -121,7 +124,8 @@ def _budget(samples: int) -> Variant:
     if samples == 1_000_000:
         return BUDGET_1E6
     mantissa, exponent = f"{samples:.0e}".split("e")
-    return Variant(f"budget {mantissa} x 10^{int(exponent)}", changes={"samples": samples})
+    factor = "" if mantissa == "1" else f"{mantissa} x "
+    return Variant(f"budget {factor}10^{int(exponent)}", changes={"samples": samples})
 
 
 def _demos(method: str, count: int) -> Variant:
@@ -154,7 +158,7 @@ def _ablations(env_id: str) -> list[Ablation]:
                   for label, method in (("GAN", "gan"), ("BC", "bc"))}),
         Ablation("training budget", "iterations (state-action samples)",
                  {"GAN": [(n, _budget(n)) for n in (300_000, 1_000_000, 3_000_000,
-                                                     10_000_000)]}),
+                                                     10_000_000, 30_000_000, 100_000_000)]}),
         Ablation("symmetry", "training data",
                  {"GAN": [("demonstration", GAN_BASE), ("+ mirror image", GAN_MIRROR)],
                   "BC": [("demonstration", BC_BASE), ("+ mirror image", BC_MIRROR)]},
@@ -223,7 +227,7 @@ def variant_unit(env_id: str, variant: Variant, budget: StudyBudget = FULL_BUDGE
     settings = variant.spec(env_id, budget.seeds)
     samples = max(1, settings["settings"]["samples"] // budget.samples_divisor)
     settings["settings"] = {**settings["settings"], "samples": samples}
-    settings["episodes"] = budget.episodes
+    settings["evaluation_seeds"] = {"first": VALIDATION_SEED, "count": budget.episodes}
     settings["config"] = methods.imitation_config(_method(settings), env_id,
                                                   _trained(settings))
     return Unit(f"{env_id}/{_slug(variant.name)}", variant_task, settings,
@@ -244,13 +248,14 @@ def _trained(settings: dict) -> dict:
 def variant_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """Train one variant from seeds 0..seeds-1 and evaluate every policy (a unit's task)."""
     env_id, seeds, demos = settings["env"], settings["seeds"], inputs["demos"]
-    demo = demos[0]
+    demo, episodes = demos[0], settings["evaluation_seeds"]
     result = methods.imitate(_method(settings), env_id, demos, range(seeds), _trained(settings),
                              progress=worker.progress, threads=min(worker.threads, seeds))
     returns, agreement = [], []
     for k in range(seeds):
         policy = result.policy(k)
-        returns.append(evaluate(env_id, policy, episodes=settings["episodes"]).returns.tolist())
+        returns.append(evaluate(env_id, policy, episodes=episodes["count"],
+                                seed=episodes["first"]).returns.tolist())
         acted = policy(demo.observations)
         agreement.append(float(np.mean(acted == demo.actions)) if demo.actions.ndim == 1
                          else float(np.mean(np.abs(acted - demo.actions))))
@@ -270,7 +275,7 @@ def variant_task(settings: dict, inputs: dict, worker: Worker) -> dict:
 
 def run_study(out: Path, env_ids: list[str], part: str = "defaults",
               budget: StudyBudget = FULL_BUDGET, executor: Executor | None = None,
-              progress: bool = False) -> dict[str, list[dict]]:
+              progress: bool = False, command: str = "") -> dict[str, list[dict]]:
     """Every variant of ``part`` for ``env_ids``, one unit each; returns {env: [row, ...]}.
 
     The units run on ``executor`` (this machine's cores by default) through
@@ -279,12 +284,39 @@ def run_study(out: Path, env_ids: list[str], part: str = "defaults",
     """
     units = [variant_unit(env_id, variant, budget)
              for env_id in env_ids for variant in PARTS[part](env_id)]
-    with Sweep(out, executor, progress) as sweep:
+    with Sweep(out, executor, progress, command) as sweep:
         records = sweep.run(units, desc="study")
     rows: dict[str, list[dict]] = {}
     for unit in units:
         rows.setdefault(unit.settings["env"], []).append(records[unit.name])
     return rows
+
+
+def candidates(env_id: str) -> list[Variant]:
+    """The variants of chapter 4's study that Table 1's chosen GAN may be: the GAN at the
+    paper's budget on the shipped demonstration, with nothing from beyond the paper."""
+    return [v for v in VARIANTS[env_id] if v.method == "gan" and not v.mirrored
+            and v.demos == 1 and v.demo_seed is None and "samples" not in v.changes]
+
+
+def chosen_variant(rows: list[dict], env_id: str) -> Variant:
+    """The candidate with the highest mean return over the validation episodes and seeds.
+
+    ``rows`` are the study's results for ``env_id`` (:func:`load_study`); a row scored on
+    other episodes than the validation ones is refused, so no choice sees a test episode.
+    """
+    by_name = {row["name"]: row for row in rows}
+    scores = {}
+    for variant in candidates(env_id):
+        row = by_name.get(variant.name)
+        if row is None:
+            raise OneshotError(f"the study of {env_id} lacks the variant {variant.name!r}")
+        if row.get("evaluation_seeds", {}).get("first") != VALIDATION_SEED:
+            raise OneshotError(f"{env_id} {variant.name!r} was not scored on the validation "
+                               f"episodes (reset seeds from {VALIDATION_SEED:,})")
+        scores[variant.name] = row["mean"]
+    best = max(scores, key=scores.get)
+    return next(v for v in candidates(env_id) if v.name == best)
 
 
 def read_row(path: Path) -> dict:

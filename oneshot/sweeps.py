@@ -10,7 +10,10 @@ yet done on an executor and writes each one when it finishes:
   with the same key is skipped, one there with another key is refused;
 - a worker runs a unit in a private temporary folder and sends back the files
   it wrote, as bytes, so no worker needs the driver's filesystem.  The driver
-  writes them atomically, then the record, last: a record means a finished unit;
+  writes them atomically, then the record, last: a record means a finished unit.
+  The record's ``unit`` entry says where it came from: the driver's commit
+  (and whether its tree was dirty), the packages and the command, and the
+  worker's CPU, cores, torch threads and date;
 - :class:`LocalExecutor`, the default, is a process pool over this machine's
   cores; :class:`RayExecutor` sends the units to a Ray cluster;
 - a worker that dies in the middle of a unit is replaced and the unit run
@@ -46,7 +49,7 @@ from tqdm.auto import tqdm
 
 from oneshot.errors import OneshotError
 from oneshot.files import atomic_path, claim_folder, write_json
-from oneshot.provenance import cores, machine
+from oneshot.provenance import code_record, cores, machine
 
 ATTEMPTS = 3
 """How many times a unit is started when its worker dies under it."""
@@ -361,10 +364,12 @@ class Sweep:
     """
 
     def __init__(self, folder: Path, executor: Executor | None = None,
-                 progress: bool = False) -> None:
+                 progress: bool = False, command: str = "") -> None:
         self.folder = Path(folder)
         self.executor = executor or LocalExecutor()
         self.progress = progress
+        self.code = code_record(command)
+        """The commit, packages and command every unit this driver writes records."""
         self._stack = contextlib.ExitStack()
 
     def __enter__(self) -> "Sweep":
@@ -448,7 +453,8 @@ class Sweep:
             digests[relative] = _sha256(data)
         meta = {"name": unit.name, "key": unit.key, "task": task_name(unit.task),
                 "settings": unit.settings, "files": digests,
-                "seconds": round(finished.seconds, 2), "machine": finished.machine}
+                "seconds": round(finished.seconds, 2),
+                "provenance": {**self.code, **finished.machine}}
         path = self.path(unit)
         write_json(path, {**finished.record, "unit": meta})
         return read_record(path)  # as a resumed run reads it: JSON's lists, not tuples

@@ -21,10 +21,11 @@ def test_evaluate_random_cartpole_prints_json_with_100_returns():
                  "--json")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary["env"] == "CartPole-v1" and summary["episodes"] == 100
+    assert summary["env"] == "CartPole-v1"
+    assert summary["evaluation_seeds"] == {"first": 1_000_000, "count": 100}  # the test set
     assert len(summary["returns"]) == 100
     assert 10 < summary["mean"] < 50  # a random CartPole policy lasts about 22 steps
-    assert set(summary) >= {"env", "episodes", "mean", "std", "returns"}
+    assert set(summary) >= {"env", "evaluation_seeds", "mean", "std", "returns"}
 
 
 @pytest.mark.parametrize(
@@ -92,7 +93,8 @@ def test_expert_then_demo_then_evaluate(tmp_path):
                  str(out), "--json")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary["steps"] == 4096 and summary["eval_episodes"] == 100
+    assert summary["steps"] == 4096 and summary["evaluation_seeds"]["count"] == 100
+    assert set(summary["provenance"]) >= {"git_commit", "git_dirty", "cpu", "command"}
     assert {p.name for p in out.iterdir()} == {"expert.pt", "curve.json", "summary.json"}
     again = run("expert", "--env", "CartPole-v1", "--seed", "1", "--steps", "4096", "--out",
                 str(out))

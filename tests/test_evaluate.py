@@ -20,7 +20,8 @@ def test_evaluation_is_repeatable_and_summarised(env_id):
     second = evaluate(env_id, RandomPolicy(env_id, seed=0), episodes=10, seed=5)
     np.testing.assert_array_equal(first.returns, second.returns)
     summary = first.summary()
-    assert summary["episodes"] == 10 and len(summary["returns"]) == 10
+    assert summary["evaluation_seeds"] == {"first": 5, "count": 10}
+    assert len(summary["returns"]) == 10
     assert summary["mean"] == pytest.approx(np.mean(summary["returns"]))
     assert summary["std"] == pytest.approx(np.std(summary["returns"]))
 

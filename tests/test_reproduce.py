@@ -8,7 +8,7 @@ import pytest
 
 from oneshot import reproduce, study
 from oneshot.errors import OneshotError
-from oneshot.evaluate import return_statistics
+from oneshot.evaluate import TEST_SEED, VALIDATION_SEED, return_statistics
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,
@@ -19,10 +19,26 @@ def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_pa
     results = reproduce.run(tmp_path, TINY, envs=("CartPole-v1",), command="test")
     assert results == reproduce.load_results(tmp_path / "results.json")
     assert results["schema"] == reproduce.SCHEMA and results["quick"] is True
-    assert set(results["provenance"]) >= {"git_commit", "packages", "cpu", "cores",
-                                          "torch_threads", "date", "command"}
+    # reported on the test episodes, from training seeds the study never uses
+    assert results["evaluation_seeds"] == {"first": TEST_SEED, "count": TINY.episodes}
+    assert results["training_seeds"] == [1_000, 1_001]
+    assert not set(results["training_seeds"]) & set(range(study.FULL_BUDGET.seeds))
+    # every unit says where it came from; the summary lists them and stamps nothing itself
+    units = tmp_path / "units"
+    for path in units.glob("*.json"):
+        made = json.loads(path.read_text())["unit"]["provenance"]
+        assert set(made) >= {"git_commit", "git_dirty", "packages", "cpu", "cores",
+                             "torch_threads", "date", "command"}
+        assert made["command"] == "test"
+    assert sum(entry["units"] for entry in results["made_by"]) == 10
+    assert "provenance" not in results
     methods = results["environments"]["CartPole-v1"]["methods"]
-    assert set(methods) == {"trpo", "gan", "bc", "gan+mirror", "bc+mirror", "gail"}
+    assert set(methods) == {"trpo", "gan-literal", "gan", "bc", "gan+mirror", "bc+mirror",
+                            "gail"}
+    literal = json.loads((units / "CartPole-v1-gan-literal.json").read_text())
+    assert literal["config"]["generator_loss"] == "saturating"
+    assert literal["config"]["discrete_input"] == "softmax"
+    assert literal["evaluation_seeds"] == results["evaluation_seeds"]
     assert methods["gail"]["env_steps"] == [2_048] * TINY.seeds
     for method, row in methods.items():
         seeds = 1 if method == "trpo" else TINY.seeds
@@ -36,18 +52,23 @@ def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_pa
     table1 = (tmp_path / "table1.md").read_text()
     assert "(quick)" in table1 and f"| CartPole-v1 | {reproduce.LABELS['gan']} |" in table1
     assert (tmp_path / "table2.csv").read_text().count("\n") == 3  # header and two methods
-    policy = reproduce.load_policy(tmp_path, "CartPole-v1", "gail", 1)
+    policy = reproduce.load_policy(tmp_path, "CartPole-v1", "gail", 1_001)
     assert policy(np.zeros((1, 4), np.float32)).shape == (1,)
 
     # a unit whose record is gone is done again, and only that one
-    units = tmp_path / "units"
     stamps = {path.name: path.stat().st_mtime_ns for path in units.iterdir()}
-    assert len(stamps) == 9  # the expert, four imitators, two GAIL seeds, two timings
+    assert len(stamps) == 10  # the expert, five imitators, two GAIL seeds, two timings
     (units / "CartPole-v1-bc.json").unlink()
-    assert reproduce.run(tmp_path, TINY, envs=("CartPole-v1",), command="test")[
-        "environments"]["CartPole-v1"]["methods"]["bc"]["returns"] == methods["bc"]["returns"]
+    again = reproduce.run(tmp_path, TINY, envs=("CartPole-v1",), command="again")
+    assert again["environments"]["CartPole-v1"]["methods"]["bc"]["returns"] == \
+        methods["bc"]["returns"]
     after = {path.name: path.stat().st_mtime_ns for path in units.iterdir()}
     assert [name for name in stamps if after[name] != stamps[name]] == ["CartPole-v1-bc.json"]
+    # summarising again restamps no unit: only the one run again says "again"
+    commands = {path.name: json.loads(path.read_text())["unit"]["provenance"]["command"]
+                for path in units.glob("*.json")}
+    assert [name for name, command in commands.items() if command == "again"] == \
+        ["CartPole-v1-bc.json"]
     assert not list(tmp_path.rglob("*.tmp"))  # no half-written file left
 
     with pytest.raises(OneshotError, match="other arguments"):
@@ -82,13 +103,36 @@ def test_the_study_resumes_and_refuses_a_changed_variant(tmp_path, monkeypatch):
     tiny = study.Variant("tiny", changes={"samples": 2_000})
     budget = study.StudyBudget(seeds=2, episodes=3, samples_divisor=1)
     monkeypatch.setitem(study.VARIANTS, "CartPole-v1", [tiny])
-    rows = study.run_study(tmp_path, ["CartPole-v1"], budget=budget)
+    rows = study.run_study(tmp_path, ["CartPole-v1"], budget=budget, command="study")
     row = rows["CartPole-v1"][0]
     assert row["settings"]["samples"] == 2_000 and len(row["seed_means"]) == 2
     assert len(row["returns"][0]) == 3
+    assert row["evaluation_seeds"] == {"first": VALIDATION_SEED, "count": 3}  # choices: validation
+    assert row["unit"]["provenance"]["command"] == "study"
     assert study.run_study(tmp_path, ["CartPole-v1"], budget=budget) == rows
     assert study.read_row(tmp_path / "CartPole-v1" / "tiny.json") == row
     monkeypatch.setitem(study.VARIANTS, "CartPole-v1",
                         [study.Variant("tiny", changes={"samples": 3_000})])
     with pytest.raises(OneshotError, match=r"other settings \(config, settings\)"):
         study.run_study(tmp_path, ["CartPole-v1"], budget=budget)
+
+
+def test_the_chosen_variant_is_the_best_on_the_validation_episodes_and_only_those():
+    validation = {"first": VALIDATION_SEED, "count": 100}
+    rows = [{"name": v.name, "mean": float(i), "evaluation_seeds": validation}
+            for i, v in enumerate(study.candidates("CartPole-v1"))]
+    rows.append({"name": study.BC_BASE.name, "mean": 1e9, "evaluation_seeds": validation})
+    best = study.chosen_variant(rows, "CartPole-v1")
+    assert best == study.candidates("CartPole-v1")[-1]  # BC's higher score is no candidate
+    assert all(v.method == "gan" and not v.mirrored and "samples" not in v.changes
+               for v in study.candidates("CartPole-v1"))
+    rows[0]["evaluation_seeds"] = {"first": TEST_SEED, "count": 100}
+    with pytest.raises(OneshotError, match="not scored on the validation"):
+        study.chosen_variant(rows, "CartPole-v1")
+    with pytest.raises(OneshotError, match="lacks the variant"):
+        study.chosen_variant(rows[1:], "CartPole-v1")
+
+
+def test_test_and_validation_episodes_never_meet():
+    from oneshot.evaluate import MAX_EPISODES
+    assert TEST_SEED + MAX_EPISODES <= VALIDATION_SEED

@@ -1,0 +1,70 @@
+"""The committed results say where they came from, and no table reports what chose it.
+
+Every file under ``book/results`` was made by the current code through
+``oneshot.sweeps`` (or a bench), so each records its commit, machine and
+command, and each evaluation records the episodes it was scored on.  The study
+chose on the validation episodes from training seeds 0..4; the reproduction
+reports on the test episodes from other seeds; and the GAN's defaults are the
+study's choice.
+"""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from oneshot import bench, gan, reproduce, study
+from oneshot.evaluate import TEST_SEED, VALIDATION_SEED
+
+RESULTS = Path(__file__).resolve().parent.parent / "book" / "results"
+PROVENANCE = {"git_commit", "git_dirty", "packages", "cpu", "cores", "torch_threads", "date",
+              "command"}
+UNITS = sorted([*(RESULTS / "study").rglob("*.json"),
+                *(RESULTS / "reproduction" / "units").glob("*.json")])
+
+
+@pytest.mark.parametrize("path", UNITS, ids=lambda path: str(path.relative_to(RESULTS)))
+def test_every_unit_records_its_provenance_and_its_episodes(path):
+    record = json.loads(path.read_text())
+    made = record["unit"]["provenance"]
+    assert set(made) >= PROVENANCE
+    assert len(made["git_commit"]) == 40 and made["git_dirty"] is False
+    if "returns" in record and record["returns"]:
+        seeds = record["evaluation_seeds"]
+        assert seeds["first"] in (TEST_SEED, VALIDATION_SEED)
+        assert seeds["count"] == len(record["returns"] if isinstance(record["returns"][0], float)
+                                     else record["returns"][0])
+
+
+@pytest.mark.parametrize("path", sorted((RESULTS / "bench").glob("*.json")),
+                         ids=lambda path: path.name)
+def test_every_bench_report_records_its_provenance(path):
+    report = json.loads(path.read_text())
+    assert set(report["provenance"]) >= PROVENANCE
+    assert report["evaluation_seeds"] == bench.EVALUATION_SEEDS
+
+
+@pytest.mark.parametrize("env_id", list(study.VARIANTS))
+def test_the_study_chose_on_validation_and_the_defaults_are_its_choice(env_id):
+    rows = study.load_study(RESULTS / "study")[env_id]
+    assert all(row["evaluation_seeds"]["first"] == VALIDATION_SEED for row in rows)
+    assert gan.CHOSEN[env_id] == study.chosen_variant(rows, env_id).changes
+
+
+def test_the_reproduction_reports_on_test_episodes_from_seeds_the_study_never_used():
+    results = reproduce.load_results(RESULTS / "reproduction" / "results.json")
+    assert results["evaluation_seeds"]["first"] == TEST_SEED
+    study_seeds = {seed for path in (RESULTS / "study").rglob("*.json")
+                   for seed in range(json.loads(path.read_text())["seeds"])}
+    assert study_seeds and not study_seeds & set(results["training_seeds"])
+    units = sorted((RESULTS / "reproduction" / "units").glob("*.json"))
+    assert sum(entry["units"] for entry in results["made_by"]) == len(units)
+    assert results == reproduce.summarise(RESULTS / "reproduction", reproduce.FULL,
+                                          tuple(results["environments"]))  # no restamping
+
+
+@pytest.mark.parametrize("env_id", list(study.VARIANTS))
+def test_the_budget_curve_reaches_ten_to_the_eighth(env_id):
+    rows = {row["name"]: row for row in study.load_study(RESULTS / "study", "ablations")[env_id]}
+    assert rows["budget 10^8"]["settings"]["samples"] == 100_000_000
+    assert len(rows["budget 10^8"]["seed_means"]) == 5
