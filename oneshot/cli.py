@@ -367,7 +367,7 @@ def _run_study(args: argparse.Namespace) -> dict:
     from dataclasses import replace
 
     from oneshot import sweeps
-    from oneshot.study import FULL_BUDGET, QUICK_BUDGET, VARIANTS, run_study
+    from oneshot.study import FULL_BUDGET, QUICK_BUDGET, VARIANTS, chosen_variant, run_study
 
     budget = QUICK_BUDGET if args.quick else FULL_BUDGET
     if args.seeds:
@@ -379,6 +379,10 @@ def _run_study(args: argparse.Namespace) -> dict:
         for row in env_rows:
             print(f"{env_id:12s} {row['name']:38s} mean {row['mean']:8.2f} "
                   f"(seeds: {', '.join(f'{m:.1f}' for m in row['seed_means'])})")
+        if args.part == "defaults":
+            chosen = chosen_variant(env_rows, env_id)
+            print(f"{env_id}: chosen on the validation episodes: {chosen.name} "
+                  f"{chosen.changes} (oneshot.gan.CHOSEN[{env_id!r}])")
     return {env_id: [{k: row[k] for k in ("name", "mean", "seed_means", "train_seconds")}
                      for row in env_rows] for env_id, env_rows in rows.items()}
 

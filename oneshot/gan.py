@@ -393,5 +393,32 @@ def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, en
         return torch.sigmoid(network(torch.cat([states, encoded], -1)))[..., 0].numpy()
 
 
+def shortcut_measures(result: GANResult, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """What chapter 4's shortcut figure plots, per snapshot of seed ``k`` of a discrete GAN.
+
+    Form: the median over the demonstration's states of 1 - max_a p(a|s), G's
+    distance from a one-hot action.  Margin: the mean of D(expert's pair) -
+    D(s, p), G's probabilities as the softmax path hands them to D, over the
+    states where G's most probable action is the expert's, so that only the
+    action's form, not its choice, separates the two pairs.
+    """
+    spaces = env_spaces(result.config.env_id)
+    states, expert_actions = result.data.states, result.data.expert_actions
+    generator = mlp([spaces.obs_dim, *result.config.hidden, spaces.act_dim])
+    discriminator = mlp([spaces.obs_dim + spaces.act_dim, *result.config.hidden, 1])
+    distance, margin = [], []
+    for snapshot in result.snapshots:
+        generator.load_state_dict(snapshot["generator"][k])
+        discriminator.load_state_dict(snapshot["discriminator"][k])
+        with torch.no_grad():
+            probabilities = torch.softmax(generator(states), -1)
+            same = probabilities.argmax(-1) == expert_actions.argmax(-1)
+            d_expert = torch.sigmoid(discriminator(torch.cat([states, expert_actions], -1)))
+            d_soft = torch.sigmoid(discriminator(torch.cat([states, probabilities], -1)))
+        distance.append(float(torch.median(1 - probabilities.max(-1).values)))
+        margin.append(float((d_expert[same] - d_soft[same]).mean()))
+    return np.array(distance), np.array(margin)
+
+
 def _hidden_sizes(weights: dict[str, torch.Tensor]) -> list[int]:
     return [weights[f"{2 * i}.weight"].shape[0] for i in range(len(weights) // 2 - 1)]

@@ -29,7 +29,7 @@ def test_every_unit_records_its_provenance_and_its_episodes(path):
     made = record["unit"]["provenance"]
     assert set(made) >= PROVENANCE
     assert len(made["git_commit"]) == 40 and made["git_dirty"] is False
-    if "returns" in record and record["returns"]:
+    if record.get("returns"):
         seeds = record["evaluation_seeds"]
         assert seeds["first"] in (TEST_SEED, VALIDATION_SEED)
         assert seeds["count"] == len(record["returns"] if isinstance(record["returns"][0], float)
