@@ -67,7 +67,7 @@ def _seed(text: str) -> int:
 
 
 def _add_evaluate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.evaluate import EPISODES, MAX_EPISODES, TEST_SEED
+    from oneshot.evaluate import EPISODES, MAX_EPISODES, TEST_SEED, VALIDATION_SEED
 
     parser.add_argument("--env", required=True, help="gymnasium environment id, e.g. CartPole-v1")
     parser.add_argument(
@@ -79,7 +79,7 @@ def _add_evaluate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seed", type=_seed, default=TEST_SEED,
         help="episode i starts from reset(seed=SEED+i); default: %(default)s, the test "
-        "episodes (2000000 on are the validation episodes)",
+        f"episodes ({VALIDATION_SEED} on are the validation episodes)",
     )
 
 
@@ -276,7 +276,7 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mirror", action="store_true",
                         help="add the demonstration's mirror image")
     parser.add_argument("--steps", type=_count(MAX_STEPS),
-                        help="environment steps (default: the tuned budget)")
+                        help="environment steps (default: the expert's budget)")
     parser.add_argument("--seed", type=_seed, required=True, help="training seed")
     parser.add_argument("--out", type=Path, required=True,
                         help="folder for policy.pt, curve.json and summary.json")
@@ -379,7 +379,7 @@ def _run_study(args: argparse.Namespace) -> dict:
         for row in env_rows:
             print(f"{env_id:12s} {row['name']:38s} mean {row['mean']:8.2f} "
                   f"(seeds: {', '.join(f'{m:.1f}' for m in row['seed_means'])})")
-        if args.part == "defaults":
+        if args.part == "defaults" and budget == FULL_BUDGET:
             chosen = chosen_variant(env_rows, env_id)
             print(f"{env_id}: chosen on the validation episodes: {chosen.name} "
                   f"{chosen.changes} (oneshot.gan.CHOSEN[{env_id!r}])")

@@ -54,7 +54,8 @@ def imitation_config(method: str, env_id: str, settings: dict | None = None) -> 
 
 def learner_config(learner: str, env_id: str, seed: int, steps: int | None) -> dict:
     """Every setting of a TRPO expert or a GAIL run (``learner``: 'trpo' or 'gail') for
-    ``steps`` (None: the tuned budget), as JSON, for a unit's key like :func:`imitation_config`."""
+    ``steps`` (None: the expert's tuned budget), as JSON, for a unit's key like
+    :func:`imitation_config`."""
     module = {"trpo": trpo, "gail": gail}[learner]
     budget = {} if steps is None else {"total_steps": steps}
     return json.loads(json.dumps(asdict(module.default_config(env_id, seed=seed, **budget))))
@@ -100,7 +101,7 @@ def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: in
                evaluation_seed: int = TEST_SEED, progress: bool = False
                ) -> tuple[gail.GAILResult, Evaluation]:
     """Imitate ``demos`` by GAIL (chapter 6) for ``steps`` environment steps (None: the
-    tuned budget), evaluate the policy over ``episodes`` episodes from
+    expert's budget), evaluate the policy over ``episodes`` episodes from
     ``reset(seed=evaluation_seed)``, and save it."""
     budget = {} if steps is None else {"total_steps": steps}
     result = gail.train(gail.default_config(env_id, seed=seed, **budget), list(demos),

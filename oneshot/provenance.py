@@ -1,8 +1,8 @@
 """Where a number was made: the machine, the packages, the commit and the command.
 
-Benchmarks and reproductions stamp their results with these records, so a
-reader can tell an Intel figure from an ARM one and a committed result from
-one made with local edits.
+Every unit of work of a sweep (``oneshot.sweeps``), every bench report and
+every trained expert carries these records, so a reader can tell an Intel
+figure from an ARM one and a committed result from one made with local edits.
 """
 
 import os

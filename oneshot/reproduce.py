@@ -187,10 +187,14 @@ def timing_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> lis
     units = []
     for run_index in range(budget.timing_runs):
         units.append(Unit(_unit(f"{env_id}-trpo-timing-run{run_index}"), trpo_timing_task,
-                          {"env": env_id, "run": run_index, "steps": budget.trpo_timing_steps}))
+                          {"env": env_id, "run": run_index, "steps": budget.trpo_timing_steps,
+                           "config": methods.learner_config("trpo", env_id, run_index,
+                                                            budget.trpo_timing_steps)}))
         units.append(Unit(_unit(f"{env_id}-gan-timing-run{run_index}"), gan_timing_task,
                           {"env": env_id, "run": run_index, "demo": demo.digest(),
-                           "samples": budget.gan_timing_samples},
+                           "samples": budget.gan_timing_samples,
+                           "config": methods.imitation_config(
+                               "gan", env_id, {"samples": budget.gan_timing_samples})},
                           lambda: {"demo": demo}))
     return units
 
@@ -255,7 +259,16 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
     units = out / "units"
     results = {"schema": SCHEMA, "quick": budget.quick, "budget": asdict(budget),
                "training_seeds": training_seeds(budget), "evaluation_seeds": _test_episodes(budget),
-               "made_by": made_by(sorted(units.glob("*.json"))), "environments": {}}
+               "environments": {}}
+    read: list[Path] = []
+
+    def read_unit(path: Path) -> dict:
+        """One finished unit, noted for ``made_by``; a missing one is a clear error."""
+        if not path.exists():
+            raise OneshotError(f"{path}: unit missing")
+        read.append(path)
+        return read_record(path)
+
     for env_id in envs:
         methods = {}
         for method in METHODS:
@@ -283,25 +296,19 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
                               "minutes_std": float(np.std(minutes)),
                               "extrapolated": any(r["extrapolated"] for r in runs)}
         results["environments"][env_id] = {"methods": methods, "timing": timing}
+    results["made_by"] = made_by(read)
     return results
 
 
 def made_by(paths: list[Path]) -> list[dict]:
     """The commits (dirty or not) and CPUs that made these unit records, with a count each."""
     counts: dict[tuple, int] = {}
-    for path in paths:
-        made = read_unit(path)["unit"].get("provenance", {})
+    for path in dict.fromkeys(paths):
+        made = read_record(path)["unit"].get("provenance", {})
         key = (made.get("git_commit", "unknown"), made.get("git_dirty"), made.get("cpu"))
         counts[key] = counts.get(key, 0) + 1
     return [{"git_commit": commit, "git_dirty": dirty, "cpu": cpu, "units": count}
             for (commit, dirty, cpu), count in sorted(counts.items(), key=str)]
-
-
-def read_unit(path: Path) -> dict:
-    """One finished unit; a missing or unreadable file is a clear error."""
-    if not path.exists():
-        raise OneshotError(f"{path}: unit missing")
-    return read_record(path)
 
 
 def load_results(path: Path) -> dict:

@@ -230,8 +230,12 @@ def variant_unit(env_id: str, variant: Variant, budget: StudyBudget = FULL_BUDGE
     settings["evaluation_seeds"] = {"first": VALIDATION_SEED, "count": budget.episodes}
     settings["config"] = methods.imitation_config(_method(settings), env_id,
                                                   _trained(settings))
+    demos = study_demonstrations(env_id, variant)
+    # the data itself, so that a unit made from another shipped expert or demonstration
+    # is refused, not mixed in
+    settings["demo_digests"] = [demo.digest() for demo in demos]
     return Unit(f"{env_id}/{_slug(variant.name)}", variant_task, settings,
-                lambda: {"demos": study_demonstrations(env_id, variant)})
+                lambda: {"demos": demos})
 
 
 def _method(settings: dict) -> str:

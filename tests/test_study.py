@@ -42,3 +42,9 @@ def test_the_ablation_plot_draws_every_series_with_its_interval():
     labels = [text.get_text() for text in ax.get_legend().get_texts()]
     assert "GAN (95% interval)" in labels and "TRPO expert" in labels
     plt.close(fig)
+
+
+def test_the_gan_defaults_are_the_study_base_before_its_choice():
+    from oneshot import gan
+    config = gan.GANConfig("CartPole-v1")
+    assert {name: getattr(config, name) for name in study.BASE} == study.BASE
