@@ -101,10 +101,12 @@ class TRPOConfig:
 
 
 # Settings found in chapter 2's study; any other environment starts from the defaults.
+# Pendulum's were chosen on the validation episodes (oneshot.evaluate.VALIDATION_SEED) among
+# five runs from seed 0, gamma and the batch and budget varied (book/results/experts).
 TUNED: dict[str, dict] = {
     "CartPole-v1": dict(total_steps=100_000, num_envs=8, rollout_steps=256, gamma=0.99,
                         max_kl=0.02, hidden=(64, 64)),
-    "Pendulum-v1": dict(total_steps=2_000_000, num_envs=16, rollout_steps=256, gamma=0.95,
+    "Pendulum-v1": dict(total_steps=4_000_000, num_envs=32, rollout_steps=256, gamma=0.98,
                         max_kl=0.02, init_log_std=-0.5, hidden=(64, 64)),
 }
 
