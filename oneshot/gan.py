@@ -101,7 +101,7 @@ class GANConfig(ImitationConfig):
 
 
 CHOSEN: dict[str, dict] = {
-    "CartPole-v1": {},
+    "CartPole-v1": {"discrete_input": "softmax"},
     "Pendulum-v1": {},
 }
 """Per environment, the settings chapter 4's study chose on the validation episodes: the
