@@ -8,8 +8,9 @@ the budget, from several seeds, and (chapter 6's rows) GAN and BC again on
 the demonstration plus its mirror image, and GAIL; every policy, the expert
 included, scored over the *test* episodes (``oneshot.evaluate.TEST_SEED``),
 which no choice has seen, from training seeds the study never used
-(:data:`TRAINING_SEED` on); and Table 2's timing of 10^7 iterations, several
-runs each for TRPO and for the GAN.
+(:data:`TRAINING_SEED` on); for Pendulum, the near-optimal reference of
+dynamic programming (``oneshot.optimal``) on the same episodes; and Table 2's
+timing of 10^7 iterations, several runs each for TRPO and for the GAN.
 For TRPO an iteration is one environment step; 10^7 of them do not fit the
 time budget, so a shorter run is timed and extrapolated linearly, and the
 table says so and shows the measured throughput.
@@ -31,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from oneshot import gan, methods, paper, shipped, study, trpo
+from oneshot import gan, methods, optimal, paper, shipped, study, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, evaluate, return_statistics
@@ -82,15 +83,18 @@ class Budget:
     """Environment steps of each GAIL run; None: ``gail.default_config``'s, per environment."""
     expert_steps: int | None
     """Environment steps of a retrained expert (``retrain_expert``); None: the tuned budget."""
+    optimal_grid: tuple[int, int, int]
+    """Angles, velocities and torques of Pendulum's dynamic-programming reference
+    (``oneshot.optimal``)."""
     quick: bool
 
 
 FULL = Budget(samples=10_000_000, seeds=5, episodes=100, timing_runs=3,
               gan_timing_samples=10_000_000, trpo_timing_steps=200_000, gail_steps=None,
-              expert_steps=None, quick=False)
+              expert_steps=None, optimal_grid=(361, 321, 41), quick=False)
 QUICK = Budget(samples=200_000, seeds=2, episodes=20, timing_runs=2,
                gan_timing_samples=200_000, trpo_timing_steps=4_096, gail_steps=8_192,
-               expert_steps=16_384, quick=True)
+               expert_steps=16_384, optimal_grid=(61, 61, 9), quick=True)
 
 
 def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
@@ -163,6 +167,10 @@ def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> l
         units.append(Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
                           {"env": env_id, "evaluation_seeds": _test_episodes(budget),
                            "expert": hashlib.sha256(expert.read_bytes()).hexdigest()}))
+    if env_id == "Pendulum-v1":
+        units.append(Unit(_unit(f"{env_id}-optimal"), optimal_task,
+                          {"env": env_id, "grid": list(budget.optimal_grid),
+                           "evaluation_seeds": _test_episodes(budget)}))
     seeds = training_seeds(budget)
     for row, (method, settings) in IMITATORS.items():
         units.append(methods.imitation_unit(
@@ -216,6 +224,14 @@ def expert_evaluation_task(settings: dict, inputs: dict, worker: Worker) -> dict
                     progress=worker.progress).summary()
 
 
+def optimal_task(settings: dict, inputs: dict, worker: Worker) -> dict:
+    """Pendulum's near-optimal reference: the dynamic-programming policy over the test episodes."""
+    episodes = settings["evaluation_seeds"]
+    policy = optimal.GreedyPolicy(optimal.value_table(*settings["grid"]))
+    return evaluate(settings["env"], policy, episodes=episodes["count"], seed=episodes["first"],
+                    progress=worker.progress).summary()
+
+
 def trpo_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """One timed TRPO run of ``settings['steps']`` steps, extrapolated to Table 2's 10^7."""
     config = trpo.default_config(settings["env"], seed=settings["run"],
@@ -255,9 +271,12 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
     episodes) and ``train_minutes`` (all seeds); GAIL's row adds ``env_steps``
     and ``curves`` per seed.  ``environments[env]["timing"][method]``
     holds each timing run and the mean and std of the minutes for 10^7.
+    Pendulum's ``environments[env]["optimal"]`` is the dynamic-programming
+    reference (``oneshot.optimal``) over the same episodes.
     """
     units = out / "units"
-    results = {"schema": SCHEMA, "quick": budget.quick, "budget": asdict(budget),
+    results = {"schema": SCHEMA, "quick": budget.quick,
+               "budget": json.loads(json.dumps(asdict(budget))),  # as the file will read
                "training_seeds": training_seeds(budget), "evaluation_seeds": _test_episodes(budget),
                "environments": {}}
     read: list[Path] = []
@@ -296,6 +315,9 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
                               "minutes_std": float(np.std(minutes)),
                               "extrapolated": any(r["extrapolated"] for r in runs)}
         results["environments"][env_id] = {"methods": methods, "timing": timing}
+        if env_id == "Pendulum-v1":
+            results["environments"][env_id]["optimal"] = return_statistics(
+                [read_unit(units / f"{env_id}-optimal.json")["returns"]])
     results["made_by"] = made_by(read)
     return results
 

@@ -9,10 +9,11 @@ import pytest
 from oneshot import reproduce, study
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, VALIDATION_SEED, return_statistics
+from oneshot.sweeps import Worker
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,
-                        expert_steps=2_048, quick=True)
+                        expert_steps=2_048, optimal_grid=(21, 21, 5), quick=True)
 
 
 def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_path):
@@ -136,3 +137,12 @@ def test_the_chosen_variant_is_the_best_on_the_validation_episodes_and_only_thos
 def test_test_and_validation_episodes_never_meet():
     from oneshot.evaluate import MAX_EPISODES
     assert TEST_SEED + MAX_EPISODES <= VALIDATION_SEED
+
+
+def test_pendulum_adds_its_dynamic_programming_reference_on_the_test_episodes(tmp_path):
+    units = {unit.name: unit for unit in
+             reproduce.training_units(tmp_path, "Pendulum-v1", TINY, retrained=False)}
+    reference = units["units/Pendulum-v1-optimal"]
+    assert reference.settings["evaluation_seeds"] == {"first": TEST_SEED, "count": TINY.episodes}
+    record = reference.task(reference.settings, {}, Worker(tmp_path, 1, False))
+    assert len(record["returns"]) == TINY.episodes and record["mean"] > -400
