@@ -5,7 +5,7 @@ and its dynamics are known, so its best 200-step return can be computed
 rather than learned.  :func:`value_table` runs the finite-horizon Bellman
 backup
 
-    V_h(s) = max_u [ r(s, u) + V_{h-1}(f(s, u)) ],   V_0 = 0,                  (eq. 2.9)
+    V_h(s) = max_u [ r(s, u) + V_{h-1}(f(s, u)) ],   V_0 = 0,                  (eq. 2.6)
 
 on a grid of angles, velocities and torques, reading V_{h-1} between grid
 points by bilinear interpolation; f and r are gymnasium's own step
