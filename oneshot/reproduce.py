@@ -49,8 +49,10 @@ BEYOND_METHODS = ("gan+mirror", "bc+mirror", "gail")
 METHODS = PAPER_METHODS + BEYOND_METHODS
 LABELS = {"trpo": "TRPO expert", "gan-literal": "GAN, literal eq. (2)",
           "gan": "GAN, chosen on validation episodes", "bc": "behavioural cloning",
-          "gan+mirror": "GAN + mirror image", "bc+mirror": "BC + mirror image", "gail": "GAIL"}
-"""How the tables of chapters 5 and 6 (and ``table1.md``) name each method."""
+          "gan+mirror": "GAN + mirror image", "bc+mirror": "BC + mirror image", "gail": "GAIL",
+          "optimal": "near-optimal reference (dynamic programming)"}
+"""How the tables of chapters 5 and 6 (and ``table1.md``) name each method, and Pendulum's
+reference row."""
 LITERAL_SETTINGS = {**{name: value for name, value in study.BASE.items() if name != "samples"},
                     **gan.LITERAL}
 """The literal GAN's settings: eq. (2) as written (``oneshot.gan.LITERAL``), and for each
@@ -354,6 +356,12 @@ def load_results(path: Path) -> dict:
 # --- the tables ----------------------------------------------------------------
 
 
+def table1_rows(entry: dict) -> list[tuple[str, dict]]:
+    """One environment's rows of Table 1: every method, then the reference where there is one."""
+    reference = [("optimal", entry["optimal"])] if "optimal" in entry else []
+    return [*entry["methods"].items(), *reference]
+
+
 def table1_markdown(results: dict) -> str:
     """Table 1 as a bare Markdown pipe table, methods named by :data:`LABELS`.
 
@@ -362,7 +370,7 @@ def table1_markdown(results: dict) -> str:
     lines = ["| environment | method | mean ± std over episodes | std over seeds | 95% interval "
              "| seeds × episodes |", "|" + " --- |" * 6]
     for env_id, entry in results["environments"].items():
-        for method, row in entry["methods"].items():
+        for method, row in table1_rows(entry):
             lines.append(f"| {env_id} | {LABELS[method]} | {row['mean']:.2f} ± "
                          f"{row['std_episodes']:.2f} | {row['std_seeds']:.2f} | "
                          f"[{row['ci95'][0]:.1f}, {row['ci95'][1]:.1f}] | "
@@ -378,7 +386,7 @@ def write_tables(out: Path, results: dict) -> None:
     table2 = [["environment", "method", "minutes for 1e7 iterations (mean)", "std", "runs",
                "measured iterations per run", "iterations per second", "extrapolated"]]
     for env_id, entry in results["environments"].items():
-        for method, row in entry["methods"].items():
+        for method, row in table1_rows(entry):
             table1.append([env_id, method, f"{row['mean']:.2f}", f"{row['std_episodes']:.2f}",
                            f"{row['std_seeds']:.2f}", f"{row['ci95'][0]:.2f}",
                            f"{row['ci95'][1]:.2f}", len(row["returns"]),
