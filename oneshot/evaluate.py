@@ -113,6 +113,13 @@ def evaluate(
     return Evaluation(env_id, seed, returns, lengths)
 
 
+def evaluate_on(env_id: str, policy: Policy, episodes: dict, progress: bool = False
+                ) -> Evaluation:
+    """:func:`evaluate` on the episodes a record names, ``{"first": seed, "count": n}``."""
+    return evaluate(env_id, policy, episodes=episodes["count"], seed=episodes["first"],
+                    progress=progress)
+
+
 def return_statistics(returns: list[list[float]], resamples: int = 10_000) -> dict:
     """Means and spreads of per-seed, per-episode returns, with a 95% bootstrap interval.
 

@@ -24,7 +24,7 @@ from oneshot import bc, gail, gan, imitation, shipped, trpo
 from oneshot.checkpoints import read_checkpoint
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import EPISODES, TEST_SEED, Evaluation, evaluate
+from oneshot.evaluate import EPISODES, TEST_SEED, Evaluation, evaluate, evaluate_on
 from oneshot.policies import Policy, RandomPolicy
 from oneshot.sweeps import Unit, Worker
 from oneshot.symmetry import augment, mirror
@@ -139,8 +139,7 @@ def imitation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
                      files, inputs.get("provenance", {}), progress=worker.progress,
                      threads=min(worker.threads, len(seeds)))
     episodes = settings["evaluation_seeds"]
-    returns = [evaluate(env_id, result.policy(k), episodes=episodes["count"],
-                        seed=episodes["first"]).returns.tolist()
+    returns = [evaluate_on(env_id, result.policy(k), episodes).returns.tolist()
                for k in range(len(seeds))] if episodes else []
     return {"method": settings["method"], "seeds": seeds, "samples": result.samples,
             "evaluation_seeds": episodes,

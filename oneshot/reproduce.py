@@ -35,7 +35,7 @@ import numpy as np
 from oneshot import gan, methods, optimal, paper, shipped, study, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import TEST_SEED, evaluate, return_statistics
+from oneshot.evaluate import TEST_SEED, evaluate_on, return_statistics
 from oneshot.files import atomic_path, write_json
 from oneshot.policies import Policy
 from oneshot.sweeps import Executor, Sweep, Unit, Worker, read_record
@@ -220,18 +220,16 @@ def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
 
 def expert_evaluation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """The shipped expert over the test episodes."""
-    env_id, episodes = settings["env"], settings["evaluation_seeds"]
+    env_id = settings["env"]
     expert = trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
-    return evaluate(env_id, expert, episodes=episodes["count"], seed=episodes["first"],
-                    progress=worker.progress).summary()
+    return evaluate_on(env_id, expert, settings["evaluation_seeds"], worker.progress).summary()
 
 
 def optimal_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """Pendulum's near-optimal reference: the dynamic-programming policy over the test episodes."""
-    episodes = settings["evaluation_seeds"]
     policy = optimal.GreedyPolicy(optimal.value_table(*settings["grid"]))
-    return evaluate(settings["env"], policy, episodes=episodes["count"], seed=episodes["first"],
-                    progress=worker.progress).summary()
+    return evaluate_on(settings["env"], policy, settings["evaluation_seeds"],
+                       worker.progress).summary()
 
 
 def trpo_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:

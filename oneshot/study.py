@@ -18,6 +18,7 @@ it stopped, a variant whose settings changed is refused rather than mixed in,
 and the variants can run on a Ray cluster.
 """
 
+import functools
 import json
 import re
 from dataclasses import asdict, dataclass, field
@@ -28,7 +29,7 @@ import numpy as np
 from oneshot import methods, shipped, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate
+from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate_on
 from oneshot.sweeps import Executor, Sweep, Unit, Worker
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
@@ -192,6 +193,8 @@ PARTS = {"defaults": lambda env_id: VARIANTS[env_id], "ablations": ablation_vari
 """The study's two parts: chapter 4's choice of defaults, chapter 6's ablations."""
 
 
+# many variants share a demonstration, and every unit's key needs its digest: record each once
+@functools.cache
 def study_demonstration(env_id: str, demo_seed: int | None) -> Demonstration:
     """The shipped demonstration, or one recorded from the shipped expert at ``demo_seed``."""
     if demo_seed is None:
@@ -258,8 +261,7 @@ def variant_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     returns, agreement = [], []
     for k in range(seeds):
         policy = result.policy(k)
-        returns.append(evaluate(env_id, policy, episodes=episodes["count"],
-                                seed=episodes["first"]).returns.tolist())
+        returns.append(evaluate_on(env_id, policy, episodes).returns.tolist())
         acted = policy(demo.observations)
         agreement.append(float(np.mean(acted == demo.actions)) if demo.actions.ndim == 1
                          else float(np.mean(np.abs(acted - demo.actions))))
