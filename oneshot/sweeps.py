@@ -507,16 +507,10 @@ def longest_first(seconds: Sequence[float], slots: int) -> float:
     return max(free_at)
 
 
-def recorded_seconds(path: Path) -> float | None:
-    """How long the unit recorded at ``path`` took, or None if its record does not say.
-
-    A record of this runner says so in ``unit.seconds``.  The results
-    committed before it (``book/results``) say ``wall_seconds`` (a study
-    variant) or ``seconds`` (a reproduction's training or timing run); their
-    evaluations recorded no time.
-    """
+def recorded_seconds(path: Path) -> float:
+    """How long the unit recorded at ``path`` took (its ``unit.seconds``)."""
     record = json.loads(path.read_text())
-    if isinstance(record.get("unit"), dict):
-        return record["unit"]["seconds"]
-    seconds = record.get("wall_seconds", record.get("seconds"))
-    return float(seconds) if isinstance(seconds, int | float) else None
+    unit = record.get("unit") if isinstance(record, dict) else None
+    if not isinstance(unit, dict) or not isinstance(unit.get("seconds"), int | float):
+        raise OneshotError(f"{path} is not a unit record of oneshot.sweeps (no unit.seconds)")
+    return float(unit["seconds"])
