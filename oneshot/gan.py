@@ -83,12 +83,13 @@ DISCRETE_INPUTS = ("straight-through", "gumbel", "softmax")
 class GANConfig(ImitationConfig):
     """Every setting of one GAN run: the shared ones, and the two only a GAN has.
 
-    The defaults are chapter 4's study's.
+    The defaults are the base of chapter 4's study (``oneshot.study.BASE``);
+    :func:`default_config` applies the study's choice for the environment.
     """
 
     generator_loss: str = "non-saturating"
     """'non-saturating' or 'saturating', the two forms of eq. 4.6."""
-    discrete_input: str = "gumbel"
+    discrete_input: str = "straight-through"
     """How G's discrete action enters D: 'straight-through', 'gumbel' or 'softmax'."""
 
     def __post_init__(self) -> None:
@@ -99,10 +100,23 @@ class GANConfig(ImitationConfig):
             raise OneshotError(f"discrete_input must be one of {DISCRETE_INPUTS}")
 
 
+CHOSEN: dict[str, dict] = {
+    "CartPole-v1": {"discrete_input": "softmax"},
+    "Pendulum-v1": {},
+}
+"""Per environment, the settings chapter 4's study chose on the validation episodes: the
+change of its best variant against the base (``oneshot.study.chosen_variant``; a test
+holds this to the committed study).  Any other environment runs the base."""
+
+LITERAL = {"generator_loss": "saturating", "discrete_input": "softmax"}
+"""The paper's eq. (2) read literally (chapter 5): G minimises the very term D maximises,
+the saturating form, and a discrete G hands D its action probabilities as they are."""
+
+
 def default_config(env_id: str, **overrides) -> GANConfig:
-    """The study's defaults for ``env_id``, with ``overrides`` applied."""
+    """The study's choice for ``env_id`` (:data:`CHOSEN`), with ``overrides`` applied."""
     env_spaces(env_id)
-    return with_settings(GANConfig(env_id), overrides)
+    return with_settings(GANConfig(env_id), {**CHOSEN.get(env_id, {}), **overrides})
 
 
 def generated_actions(raw: torch.Tensor, spaces: EnvSpaces, discrete_input: str,
@@ -377,6 +391,33 @@ def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, en
     network.load_state_dict(weights)
     with torch.inference_mode():
         return torch.sigmoid(network(torch.cat([states, encoded], -1)))[..., 0].numpy()
+
+
+def shortcut_measures(result: GANResult, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """What chapter 4's shortcut figure plots, per snapshot of seed ``k`` of a discrete GAN.
+
+    Form: the median over the demonstration's states of 1 - max_a p(a|s), G's
+    distance from a one-hot action.  Margin: the mean of D(expert's pair) -
+    D(s, p), G's probabilities as the softmax path hands them to D, over the
+    states where G's most probable action is the expert's, so that only the
+    action's form, not its choice, separates the two pairs.
+    """
+    spaces = env_spaces(result.config.env_id)
+    states, expert_actions = result.data.states, result.data.expert_actions
+    generator = mlp([spaces.obs_dim, *result.config.hidden, spaces.act_dim])
+    discriminator = mlp([spaces.obs_dim + spaces.act_dim, *result.config.hidden, 1])
+    distance, margin = [], []
+    for snapshot in result.snapshots:
+        generator.load_state_dict(snapshot["generator"][k])
+        discriminator.load_state_dict(snapshot["discriminator"][k])
+        with torch.no_grad():
+            probabilities = torch.softmax(generator(states), -1)
+            same = probabilities.argmax(-1) == expert_actions.argmax(-1)
+            d_expert = torch.sigmoid(discriminator(torch.cat([states, expert_actions], -1)))
+            d_soft = torch.sigmoid(discriminator(torch.cat([states, probabilities], -1)))
+        distance.append(float(torch.median(1 - probabilities.max(-1).values)))
+        margin.append(float((d_expert[same] - d_soft[same]).mean()))
+    return np.array(distance), np.array(margin)
 
 
 def _hidden_sizes(weights: dict[str, torch.Tensor]) -> list[int]:
