@@ -196,8 +196,9 @@ def test_a_checkpoint_of_a_retired_gail_setting_loads_only_at_its_old_default(sa
 
 
 def test_the_committed_gail_policies_still_load():
-    from oneshot import results_dir
+    from oneshot import reproduce, results_dir
 
     for env_id in ("CartPole-v1", "Pendulum-v1"):
-        path = results_dir() / "reproduction" / "policies" / env_id / "gail_seed0.pt"
-        assert callable(gail.load_policy(path, env_id))
+        for seed in reproduce.training_seeds(reproduce.FULL):
+            path = results_dir() / "reproduction" / "policies" / env_id / f"gail_seed{seed}.pt"
+            assert callable(gail.load_policy(path, env_id))

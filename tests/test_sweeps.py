@@ -107,9 +107,17 @@ def test_a_lone_unit_gets_every_core(tmp_path):
 # --- the driver killed, or stopped with Ctrl-C -------------------------------------------------
 
 
+FOREGROUND = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+              "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+"""Run a command as a terminal's foreground job would: a shell that starts pytest in the
+background (``pytest &``, ``nohup``) leaves SIGINT ignored in every process it starts, and a
+Python started that way never turns Ctrl-C into KeyboardInterrupt."""
+
+
 def start(args: list[str], out: Path) -> subprocess.Popen:
     # a session of its own, as a terminal's foreground job, so Ctrl-C can reach every process
-    return subprocess.Popen([sys.executable, "-m", "oneshot", *args, "--out", str(out)],
+    return subprocess.Popen([sys.executable, "-c", FOREGROUND, "-m", "oneshot", *args,
+                             "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, cwd=ROOT)
 
