@@ -53,13 +53,19 @@ def _make(env_id: str, **kwargs) -> gym.Env:
     try:
         with warnings.catch_warnings():  # a deprecated env would print its warning to stderr
             warnings.simplefilter("ignore")
-            return gym.make(env_id, **kwargs)
+            env = gym.make(env_id, **kwargs)
     except (gym.error.Error, ImportError, AttributeError) as error:
         # a registered id whose entry point needs a package that is not installed
         # (jax, shimmy), or a "module:Env" id whose module or class does not exist
         first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
         raise OneshotError(f"cannot make environment {env_id!r}: "
                            f"{first_line or type(error).__name__}") from None
+    space = env.observation_space
+    if isinstance(space, gym.spaces.Box) and space.dtype != np.float32:
+        # MuJoCo's observations are float64; the networks, the demonstrations and the
+        # windows are all float32, so the environment hands out float32 from the start.
+        env = gym.wrappers.DtypeObservation(env, np.float32)
+    return env
 
 
 def _describe(space: gym.Space) -> str:

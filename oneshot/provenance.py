@@ -57,7 +57,7 @@ def code_record(command: str) -> dict:
     except (OSError, subprocess.CalledProcessError):
         commit, modified = "unknown", None
     packages = {name: metadata.version(name) for name in
-                ("torch", "gymnasium", "numpy", "oneshot")}
+                ("torch", "gymnasium", "mujoco", "numpy", "oneshot")}
     return {"git_commit": commit, "git_dirty": bool(modified) if modified is not None else None,
             "git_modified_files": modified, "packages": packages, "command": command}
 

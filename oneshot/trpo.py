@@ -82,6 +82,8 @@ class TRPOConfig:
     """Initial log standard deviation of a Gaussian policy."""
     normalize_observations: bool = True
     """Standardise observations with running statistics before the networks."""
+    scale_rewards: bool = False
+    """Divide the rewards learned from by the running std of their discounted return."""
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -108,6 +110,11 @@ TUNED: dict[str, dict] = {
                         max_kl=0.02, hidden=(64, 64)),
     "Pendulum-v1": dict(total_steps=4_000_000, num_envs=32, rollout_steps=256, gamma=0.98,
                         max_kl=0.02, init_log_std=-0.5, hidden=(64, 64)),
+    # Hopper's start from rl-baselines3-zoo's TRPO (2 x 1024 steps a batch, 25 CG
+    # iterations, 20 value epochs of 128), the anchor of chapter 7.
+    "Hopper-v5": dict(total_steps=2_000_000, num_envs=2, rollout_steps=1024, gamma=0.99,
+                      max_kl=0.01, cg_iterations=25, value_epochs=20, value_minibatch=128,
+                      hidden=(64, 64)),
 }
 
 
@@ -202,6 +209,31 @@ class Actor(nn.Module):
         """The action an evaluated expert takes: the most likely one, or the mean."""
         params = self.distribution(obs)
         return params.argmax(-1) if self.discrete else params
+
+
+class ReturnScaler:
+    """Divides rewards by the running standard deviation of the discounted return.
+
+    On Hopper a step earns about 3 and an episode lasts 1,000 steps, so value
+    targets reach hundreds; dividing by the spread of the return sum_k gamma^k r_{t+k}
+    (not of the reward) keeps them near 1 whatever the task's scale.  The
+    rewards are only divided, never shifted, so their sign, which tells
+    living from dying, survives.
+    """
+
+    def __init__(self, num_envs: int, gamma: float):
+        self.gamma = gamma
+        self.returns = np.zeros(num_envs)
+        self.moments = ObservationNormalizer(1)
+
+    def __call__(self, rewards: torch.Tensor, ended: torch.Tensor) -> torch.Tensor:
+        seen = np.empty(tuple(rewards.shape))
+        for t, (reward, done) in enumerate(zip(rewards.numpy(), ended.numpy(), strict=True)):
+            self.returns = self.returns * self.gamma + reward
+            seen[t] = self.returns
+            self.returns[done > 0] = 0.0
+        self.moments.update(seen.reshape(-1, 1))
+        return rewards / math.sqrt(self.moments.var.item() + 1e-8)
 
 
 # --- rollouts --------------------------------------------------------------------
@@ -549,6 +581,7 @@ def train(config: TRPOConfig, progress: bool = False,
     optimizer = torch.optim.Adam(critic.parameters(), lr=config.value_lr)
     normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
     learned_reward = reward(rng) if reward is not None else None
+    scaler = ReturnScaler(config.num_envs, config.gamma) if config.scale_rewards else None
 
     envs = make_vector_env(config.env_id, config.num_envs)
     obs, _ = envs.reset(seed=[config.seed * 1000 + i for i in range(config.num_envs)])
@@ -569,6 +602,8 @@ def train(config: TRPOConfig, progress: bool = False,
         if learned_reward is not None:
             rewards, learned = learned_reward(rollout)
             rollout = replace(rollout, rewards=rewards)
+        if scaler is not None:
+            rollout = replace(rollout, rewards=scaler(rollout.rewards, rollout.ended))
         stats = improve(actor, critic, optimizer, rollout, config, rng)
         episodes = rollout.episode_returns
         curve.append({
