@@ -135,15 +135,26 @@ def _add_demo(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", required=True, help="gymnasium environment id")
     parser.add_argument("--expert", help="expert checkpoint (default: the shipped expert)")
     parser.add_argument("--seed", type=_seed, required=True, help="reset seed of the episode")
-    parser.add_argument("--out", type=Path, required=True, help="the .npz file to write")
+    parser.add_argument("--out", type=Path, help="the .npz file to write")
+    parser.add_argument("--export-minari", type=Path, metavar="DIR",
+                        help="also (or instead) write the episode as a Minari dataset in the "
+                        "new folder DIR")
 
 
 def _run_demo(args: argparse.Namespace) -> dict:
     from oneshot import shipped, trpo
     from oneshot.demos import record_demonstration
 
-    check_replaceable(args.out)
-    writable_folder(args.out.parent)
+    if args.out is None and args.export_minari is None:
+        raise OneshotError("say where the demonstration goes: --out FILE.npz, "
+                           "--export-minari DIR, or both")
+    if args.out is not None:
+        check_replaceable(args.out)
+        writable_folder(args.out.parent)
+    if args.export_minari is not None and (args.export_minari.exists()
+                                           or args.export_minari.is_symlink()):
+        raise OneshotError(f"{args.export_minari} exists; a dataset is written only into a "
+                           "new folder")
     path = args.expert or str(shipped.expert_dir(args.env).relative_to(shipped.DATA.parent.parent)
                               / "expert.pt")
     expert = trpo.load_expert(
@@ -153,11 +164,20 @@ def _run_demo(args: argparse.Namespace) -> dict:
         "command": args.command_line, "policy": f"TRPO expert {path}",
         "expert": expert.provenance,
     })
-    demo.save(args.out)
+    written = []
+    if args.out is not None:
+        demo.save(args.out)
+        written.append(str(args.out))
+    if args.export_minari is not None:
+        from oneshot.datasets import export_minari
+
+        export_minari([demo], args.export_minari)
+        written.append(f"the Minari dataset {args.export_minari}")
     print(f"{args.env}: recorded {len(demo)} pairs from reset(seed={args.seed}), "
-          f"return {demo.total_return:.2f}, saved to {args.out}")
+          f"return {demo.total_return:.2f}, saved to {' and '.join(written)}")
     return {"env": args.env, "seed": args.seed, "length": len(demo),
-            "return": demo.total_return, "out": str(args.out)}
+            "return": demo.total_return, "out": None if args.out is None else str(args.out),
+            "minari": None if args.export_minari is None else str(args.export_minari)}
 
 
 # --- imitate ------------------------------------------------------------------
@@ -168,7 +188,7 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
 
     defaults = ImitationConfig("CartPole-v1")
     parser.add_argument("--env", required=True, help="gymnasium environment id")
-    parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
+    parser.add_argument("--demo", help=DEMO_HELP)
     parser.add_argument("--method", choices=["gan", "bc"], default="gan",
                         help="the paper's GAN or behavioural cloning (default: %(default)s)")
     parser.add_argument("--window", type=_count(10**6), help="window length m "
@@ -195,13 +215,23 @@ def _add_executor(parser: argparse.ArgumentParser) -> None:
                         "e.g. 10.0.0.5:6379 (default: start Ray on this machine)")
 
 
-def _demonstration(args: argparse.Namespace) -> tuple[Path, "Demonstration"]:
-    """The --demo file, or the shipped one."""
+DEMO_HELP = ("demonstration: a .npz file, or minari:DIR for the first episode of a local "
+             "Minari dataset (default: the shipped one)")
+
+
+def _demonstration(args: argparse.Namespace) -> tuple[str, "Demonstration"]:
+    """The --demo file or Minari dataset, or the shipped demonstration."""
     from oneshot import shipped
+    from oneshot.datasets import PREFIX, load_minari
     from oneshot.demos import Demonstration
 
+    if args.demo and args.demo.startswith(PREFIX):
+        folder = args.demo.removeprefix(PREFIX)
+        if not folder:
+            raise OneshotError(f"--demo {args.demo}: name the dataset folder after {PREFIX}")
+        return args.demo, load_minari(folder, args.env)[0]
     demo_path = args.demo or shipped.demo_path(args.env)
-    return demo_path, Demonstration.load(demo_path, env_id=args.env)
+    return str(demo_path), Demonstration.load(demo_path, env_id=args.env)
 
 
 def _run_imitate(args: argparse.Namespace) -> dict:
@@ -272,7 +302,7 @@ def _refuse_other_groups(out: Path, units: list) -> None:
 
 def _add_gail(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", required=True, help="gymnasium environment id")
-    parser.add_argument("--demo", type=Path, help="demonstration .npz (default: the shipped one)")
+    parser.add_argument("--demo", help=DEMO_HELP)
     parser.add_argument("--mirror", action="store_true",
                         help="add the demonstration's mirror image")
     parser.add_argument("--steps", type=_count(MAX_STEPS),

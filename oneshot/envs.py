@@ -26,6 +26,9 @@ from oneshot.errors import OneshotError
 # stderr, which would end up in the book's cell outputs.  We never play sound.
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+# MuJoCo (chapter 7's Hopper) draws headless through EGL, with Mesa's software
+# renderer where there is no GPU; its osmesa backend fails here, and glfw needs a screen.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @dataclass(frozen=True)
@@ -63,8 +66,11 @@ def _make(env_id: str, **kwargs) -> gym.Env:
     space = env.observation_space
     if isinstance(space, gym.spaces.Box) and space.dtype != np.float32:
         # MuJoCo's observations are float64; the networks, the demonstrations and the
-        # windows are all float32, so the environment hands out float32 from the start.
-        env = gym.wrappers.DtypeObservation(env, np.float32)
+        # windows are all float32, so the environment hands out float32 from the start
+        # (and gymnasium's warning that the bounds lose precision says only that).
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.wrappers.DtypeObservation(env, np.float32)
     return env
 
 

@@ -31,3 +31,18 @@ def test_an_episode_can_draw_only_the_frames_asked_for():
     assert some.frame_steps.tolist() == [0, 4, 9] and len(some.frames) == 3
     assert len(every.frames) == len(every.observations)
     assert some.frame(4).shape[2] == 3
+
+
+def test_hopper_draws_headless_through_egl():
+    # MuJoCo's frames need EGL and Mesa (installed by .ci/run), not a screen or a GPU.
+    import os
+
+    assert os.environ["MUJOCO_GL"] == "egl"
+    episode = render_episode("Hopper-v5", RandomPolicy("Hopper-v5", seed=0), seed=0,
+                             max_steps=3, shrink=1)
+    assert len(episode.observations) == 3
+    frame = episode.frame(0)
+    assert frame.ndim == 3 and frame.shape[-1] == 3 and min(frame.shape[:2]) >= 200
+    # the sky-and-floor scene has a body on it: more than a few distinct colours
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 50
+    assert not np.array_equal(episode.frame(0), episode.frame(2))  # the hopper moved
