@@ -66,6 +66,88 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "") -> d
     return report
 
 
+REFERENCE_STEPS = 50_000
+"""The budget on which ``bench trpo --env`` times this TRPO against sb3-contrib's."""
+
+
+def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repeats: int = 3,
+                                 progress: bool = False, command: str = "") -> dict:
+    """Time this package's TRPO and sb3-contrib's on ``env_id`` for ``steps`` steps each,
+    ``repeats`` times, alternating, in one process (chapter 7's cost of an expert).
+
+    Both get the settings of ``trpo.default_config(env_id)`` (batch, discount, GAE, KL
+    bound, conjugate-gradient iterations, value epochs and minibatch, 64 x 64 tanh
+    networks, observation normalisation) on one thread of the CPU; steps per second
+    cover the whole loop, rollouts and updates.  The training returns of the last
+    episodes are reported beside the speed only to show both learned alike on this
+    budget: no policy is scored, and nothing is chosen by this benchmark.
+    """
+    import warnings
+
+    import numpy as np
+    from sb3_contrib import TRPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from oneshot.envs import make_env
+
+    torch.set_num_threads(1)
+    config = trpo.default_config(env_id, total_steps=steps)
+    report = {"benchmark": "trpo-reference", "env": env_id, "steps": steps,
+              "reference": "sb3-contrib TRPO " + _version("sb3-contrib"),
+              "settings": {k: v for k, v in vars(config).items() if k != "seed"},
+              "provenance": run_record(command), "runs": []}
+    for seed in range(repeats):
+        ours = trpo.train(replace(config, seed=seed), progress=progress)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            envs = VecNormalize(make_vec_env(lambda: make_env(env_id), n_envs=config.num_envs,
+                                             seed=seed),
+                                norm_obs=config.normalize_observations,
+                                norm_reward=config.scale_rewards, gamma=config.gamma)
+            reference = TRPO(
+                "MlpPolicy", envs, learning_rate=config.value_lr, n_steps=config.rollout_steps,
+                batch_size=config.value_minibatch, gamma=config.gamma,
+                gae_lambda=config.gae_lambda, target_kl=config.max_kl,
+                cg_max_steps=config.cg_iterations, cg_damping=config.damping,
+                line_search_shrinking_factor=config.backtrack_ratio,
+                line_search_max_iter=config.backtrack_steps,
+                n_critic_updates=config.value_epochs,
+                policy_kwargs={"net_arch": list(config.hidden),
+                               "log_std_init": config.init_log_std},
+                seed=seed, device="cpu")
+            start = time.perf_counter()
+            reference.learn(steps, progress_bar=False)
+            seconds = time.perf_counter() - start
+        episodes = [info["r"] for info in reference.ep_info_buffer]
+        ours_last = [r["mean_return"] for r in ours.curve[-5:] if r["mean_return"] is not None]
+        report["runs"].append({
+            "seed": seed,
+            "ours": {"steps": ours.steps, "seconds": round(ours.seconds, 2),
+                     "steps_per_second": round(ours.steps / ours.seconds),
+                     "last_training_return": round(float(np.mean(ours_last)), 1)
+                     if ours_last else None},
+            "reference": {"steps": int(reference.num_timesteps), "seconds": round(seconds, 2),
+                          "steps_per_second": round(reference.num_timesteps / seconds),
+                          "last_training_return": round(float(np.mean(episodes)), 1)
+                          if episodes else None},
+        })
+        envs.close()
+    for side in ("ours", "reference"):
+        report[f"median_{side}_steps_per_second"] = statistics.median(
+            r[side]["steps_per_second"] for r in report["runs"])
+    report["median_speed_ratio"] = round(statistics.median(
+        r["ours"]["steps_per_second"] / r["reference"]["steps_per_second"]
+        for r in report["runs"]), 2)
+    return report
+
+
+def _version(package: str) -> str:
+    from importlib import metadata
+
+    return metadata.version(package)
+
+
 GAN_TARGETS = {
     "one_seed_seconds": 15.0,  # 10^7 iterations, compilation included
     "speedup_vs_plain_loop": 3.0,  # the plain loop's seconds over the fast path's, one seed

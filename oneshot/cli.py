@@ -460,11 +460,31 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
                         help="runs per environment; the median is reported (default: %(default)s)")
     parser.add_argument("--samples", type=_count(MAX_SAMPLES), default=10_000_000,
                         help="gan: iterations per seed (default: %(default)s)")
+    parser.add_argument("--env", help="trpo: time this TRPO against sb3-contrib's on this "
+                        "environment instead of checking the paper's two against their targets")
+    parser.add_argument("--steps", type=_count(MAX_STEPS),
+                        help="trpo --env: steps each trainer runs (default: 50,000)")
 
 
 def _run_bench(args: argparse.Namespace) -> dict:
     from oneshot import bench
 
+    if args.which == "gan" and (args.env or args.steps):
+        raise OneshotError("--env and --steps are for bench trpo")
+    if args.which == "trpo" and args.steps and not args.env:
+        raise OneshotError("--steps needs --env (the reference comparison)")
+    if args.which == "trpo" and args.env:
+        from oneshot.envs import env_spaces
+
+        env_spaces(args.env)
+        report = bench.bench_trpo_against_reference(
+            args.env, args.steps or bench.REFERENCE_STEPS, repeats=args.repeats,
+            progress=True, command=args.command_line)
+        print(f"{args.env}, {report['steps']:,} steps: this TRPO median "
+              f"{report['median_ours_steps_per_second']} steps/s, {report['reference']} "
+              f"{report['median_reference_steps_per_second']} steps/s; ratio "
+              f"x{report['median_speed_ratio']} (median of {args.repeats})")
+        return report
     if args.which == "trpo":
         report = bench.bench_trpo(repeats=args.repeats, progress=True,
                                     command=args.command_line)
