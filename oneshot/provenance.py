@@ -20,7 +20,7 @@ def machine() -> dict:
     return {
         "cpu": _cpu_model(), "cores": cores(),
         "torch_threads": torch.get_num_threads(), "python": platform.python_version(),
-        "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "torch": str(torch.__version__), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
     }
 
 

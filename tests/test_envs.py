@@ -67,3 +67,14 @@ def test_seed_everything_repeats_numpy_torch_and_python_draws():
     seed_everything(7)
     assert draws() == first
     assert torch.get_num_threads() == 1
+
+
+def test_float64_observations_reach_the_package_as_float32():
+    # MuJoCo's Hopper observes float64; the networks and demonstrations are float32
+    env = make_env("Hopper-v5")
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and env.observation_space.dtype == np.float32
+    assert env_spaces("Hopper-v5").obs_dim == 11 and env_spaces("Hopper-v5").act_dim == 3
+    vector = make_vector_env("Hopper-v5", 2)
+    obs, _ = vector.reset(seed=[0, 1])
+    assert obs.dtype == np.float32 and obs.shape == (2, 11)

@@ -243,3 +243,41 @@ def test_a_learned_reward_replaces_the_environments(monkeypatch):
     assert result.curve[0]["paid"] == -2.0
     assert result.curve[0]["mean_return"] > 0, "the curve still reports the true return"
     assert result.learned_reward is minus_two
+
+
+def test_an_expert_saved_with_the_full_run_record_loads_weights_only(small_expert, tmp_path):
+    # the record holds every string as a plain str (torch.__version__ is not one), so a
+    # checkpoint carrying it still loads with weights_only=True
+    from oneshot.provenance import run_record
+
+    result, _ = small_expert
+    path = tmp_path / "expert.pt"
+    trpo.save_expert(result, path, run_record("test"))
+    loaded = trpo.load_expert(path, "CartPole-v1")
+    assert loaded.provenance["torch"] == torch.__version__ and loaded.provenance["cpu"]
+
+
+def test_the_return_scaler_divides_by_the_spread_of_the_discounted_return():
+    gamma, steps = 0.9, 4000
+    rewards = torch.ones(steps, 2)
+    ended = torch.zeros(steps, 2)
+    ended[99::100] = 1.0  # episodes of 100 steps
+    scaler = trpo.ReturnScaler(num_envs=2, gamma=gamma)
+    scaled = scaler(rewards, ended)
+    # the discounted return within an episode runs 1, 1.9, 2.71, ... towards 10
+    returns = np.array([(1 - gamma ** (k + 1)) / (1 - gamma) for k in range(100)])
+    spread = np.sqrt(returns.var())
+    np.testing.assert_allclose(scaled.numpy(), 1.0 / spread, rtol=1e-3)
+    assert (scaled > 0).all()  # divided, never shifted
+    # the running return carries over from one rollout to the next, as episodes do
+    again = trpo.ReturnScaler(num_envs=2, gamma=gamma)
+    halves = [again(rewards[:2050], ended[:2050]), again(rewards[2050:], ended[2050:])]
+    np.testing.assert_allclose(halves[1].numpy(), scaled.numpy()[2050:], rtol=1e-3)
+
+
+def test_a_run_with_scaled_rewards_still_learns_cartpole():
+    config = trpo.default_config("CartPole-v1", total_steps=30_000, scale_rewards=True, seed=0)
+    result = trpo.train(config)
+    early = np.mean([r["mean_return"] for r in result.curve[:2]])
+    late = np.mean([r["mean_return"] for r in result.curve[-3:]])
+    assert late > 2 * early  # the true returns in the curve, not the scaled ones
