@@ -343,14 +343,15 @@ def _run_gail(args: argparse.Namespace) -> dict:
 
 
 def _add_reproduce(parser: argparse.ArgumentParser) -> None:
-    from oneshot.reproduce import ENVIRONMENTS
+    from oneshot.reproduce import ALL_ENVIRONMENTS, ENVIRONMENTS
 
     parser.add_argument("--quick", action="store_true",
                         help="the same pipeline at a small budget; results are marked quick")
     parser.add_argument("--out", type=Path, help="output folder; an unfinished run resumes "
                         "(default: reproduction, or reproduction-quick with --quick)")
-    parser.add_argument("--env", action="append", choices=list(ENVIRONMENTS),
-                        help="environment (repeatable; default: both)")
+    parser.add_argument("--env", action="append", choices=list(ALL_ENVIRONMENTS),
+                        help="environment (repeatable; default: the paper's, "
+                        f"{' and '.join(ENVIRONMENTS)})")
     parser.add_argument("--retrain-expert", action="store_true",
                         help="train a new TRPO expert and demonstration instead of the shipped")
     _add_executor(parser)
@@ -364,7 +365,8 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
     envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
     results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
                             progress=True, executor=sweeps.executor(args.executor, args.address))
-    print((out / "table1.md").read_text() + "\n" + (out / "table2.md").read_text())
+    tables = ["table1.md"] + (["table2.md"] if any(map(reproduce.timed, envs)) else [])
+    print("\n".join((out / name).read_text() for name in tables))
     print(f"results in {out / 'results.json'}")
     return {"out": str(out), "quick": budget.quick,
             "table1": {env: {m: row["mean"] for m, row in entry["methods"].items()}

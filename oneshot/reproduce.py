@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from oneshot import gan, methods, optimal, paper, shipped, study, trpo
+from oneshot import gan, methods, optimal, paper, shipped, study, symmetry, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, evaluate_on, return_statistics
@@ -41,6 +41,14 @@ from oneshot.policies import Policy
 from oneshot.sweeps import Executor, Sweep, Unit, Worker, read_record
 
 ENVIRONMENTS = paper.ENVIRONMENTS
+"""The paper's two tasks: what ``reproduce`` runs unless told otherwise."""
+BEYOND_ENVIRONMENTS = ("Hopper-v5",)
+"""Chapter 7's locomotion task: the same learners from one demonstration, without the
+paper's Table 2 (its timings are the paper's claim about its own two tasks) and without
+mirror rows (MuJoCo's Hopper has no built-in mirror image)."""
+ALL_ENVIRONMENTS = ENVIRONMENTS + BEYOND_ENVIRONMENTS
+REFERENCE_ENV = "Pendulum-v1"
+"""The task small enough to solve by dynamic programming (``oneshot.optimal``)."""
 PAPER_METHODS = ("trpo", "gan-literal", "gan", "bc")
 """Chapter 5's Table 1: the expert, the paper's model in two readings, and behavioural
 cloning."""
@@ -61,6 +69,21 @@ IMITATORS = {"gan-literal": ("gan", LITERAL_SETTINGS), "gan": ("gan", {}), "bc":
              "gan+mirror": ("gan+mirror", {}), "bc+mirror": ("bc+mirror", {})}
 """The rows trained by ``oneshot.methods.imitate``, all seeds of a row in one unit: each
 row's method and its settings against the defaults (the study's choice)."""
+
+
+def table_methods(env_id: str) -> tuple[str, ...]:
+    """The rows ``env_id``'s Table 1 has: every method, less the mirror rows where the task
+    has no mirror image (``oneshot.symmetry.MIRRORS``)."""
+    if env_id in symmetry.MIRRORS:
+        return METHODS
+    return tuple(m for m in METHODS if not m.endswith("+mirror"))
+
+
+def timed(env_id: str) -> bool:
+    """Whether ``env_id`` gets Table 2's timing runs: the paper's tasks only."""
+    return env_id in paper.ENVIRONMENTS
+
+
 TRAINING_SEED = 1_000
 """The reported runs train from seeds TRAINING_SEED, TRAINING_SEED + 1, ...: the study's
 choices were made on seeds 0 to 4, and a table must not report the seeds that chose."""
@@ -169,12 +192,14 @@ def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> l
         units.append(Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
                           {"env": env_id, "evaluation_seeds": _test_episodes(budget),
                            "expert": hashlib.sha256(expert.read_bytes()).hexdigest()}))
-    if env_id == "Pendulum-v1":
+    if env_id == REFERENCE_ENV:
         units.append(Unit(_unit(f"{env_id}-optimal"), optimal_task,
                           {"env": env_id, "grid": list(budget.optimal_grid),
                            "evaluation_seeds": _test_episodes(budget)}))
     seeds = training_seeds(budget)
     for row, (method, settings) in IMITATORS.items():
+        if row not in table_methods(env_id):
+            continue
         units.append(methods.imitation_unit(
             _unit(f"{env_id}-{row}"), method, env_id, demo, seeds,
             {**settings, "samples": budget.samples},
@@ -192,7 +217,9 @@ def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> l
 
 
 def timing_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> list[Unit]:
-    """Table 2's timed runs of TRPO and of the GAN."""
+    """Table 2's timed runs of TRPO and of the GAN (none for a task beyond the paper)."""
+    if not timed(env_id):
+        return []
     demo = _demonstration(out, env_id, retrained)
     units = []
     for run_index in range(budget.timing_runs):
@@ -290,7 +317,7 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
 
     for env_id in envs:
         methods = {}
-        for method in METHODS:
+        for method in table_methods(env_id):
             if method == "gail":
                 runs = [read_unit(units / f"{env_id}-gail-seed{s}.json")
                         for s in training_seeds(budget)]
@@ -307,7 +334,7 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
                 row["samples"] = trained["samples"]
             methods[method] = row
         timing = {}
-        for method in ("trpo", "gan"):
+        for method in ("trpo", "gan") if timed(env_id) else ():
             runs = [read_unit(units / f"{env_id}-{method}-timing-run{r}.json")
                     for r in range(budget.timing_runs)]
             minutes = [r["minutes_for_table2"] for r in runs]
@@ -315,7 +342,7 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
                               "minutes_std": float(np.std(minutes)),
                               "extrapolated": any(r["extrapolated"] for r in runs)}
         results["environments"][env_id] = {"methods": methods, "timing": timing}
-        if env_id == "Pendulum-v1":
+        if env_id == REFERENCE_ENV:
             results["environments"][env_id]["optimal"] = return_statistics(
                 [read_unit(units / f"{env_id}-optimal.json")["returns"]])
     results["made_by"] = made_by(read)
@@ -344,7 +371,9 @@ def load_results(path: Path) -> dict:
     if record.get("schema") != SCHEMA:
         raise OneshotError(f"{path}: not a {SCHEMA} results file")
     for env_id, entry in record.get("environments", {}).items():
-        for method in METHODS:
+        if env_id not in ALL_ENVIRONMENTS:
+            raise OneshotError(f"{path}: results for {env_id}, which no protocol covers")
+        for method in table_methods(env_id):
             row = entry.get("methods", {}).get(method)
             if not row or not np.isfinite(row.get("mean", np.nan)):
                 raise OneshotError(f"{path}: {env_id} lacks a finite result for {method}")
