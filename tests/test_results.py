@@ -41,7 +41,10 @@ def test_every_unit_records_its_provenance_and_its_episodes(path):
 def test_every_bench_report_records_its_provenance(path):
     report = json.loads(path.read_text())
     assert set(report["provenance"]) >= PROVENANCE
-    assert report["evaluation_seeds"] == bench.EVALUATION_SEEDS
+    if report["benchmark"] == "trpo-reference":  # times two trainers, scores no policy
+        assert "evaluation_seeds" not in report and report["runs"]
+    else:
+        assert report["evaluation_seeds"] == bench.EVALUATION_SEEDS
 
 
 @pytest.mark.parametrize("env_id", list(study.VARIANTS))
