@@ -110,11 +110,13 @@ TUNED: dict[str, dict] = {
                         max_kl=0.02, hidden=(64, 64)),
     "Pendulum-v1": dict(total_steps=4_000_000, num_envs=32, rollout_steps=256, gamma=0.98,
                         max_kl=0.02, init_log_std=-0.5, hidden=(64, 64)),
-    # Hopper's start from rl-baselines3-zoo's TRPO (2 x 1024 steps a batch, 25 CG
-    # iterations, 20 value epochs of 128), the anchor of chapter 7.
+    # Hopper's are rl-baselines3-zoo's TRPO (2 x 1024 steps a batch, 25 CG iterations, 20
+    # value epochs of 128), the anchor of chapter 7, with the rewards scaled: of two runs
+    # from seed 0, with and without, it scored 3,607 against 2,338 on the validation
+    # episodes (book/results/experts/Hopper-v5-search.json).
     "Hopper-v5": dict(total_steps=2_000_000, num_envs=2, rollout_steps=1024, gamma=0.99,
                       max_kl=0.01, cg_iterations=25, value_epochs=20, value_minibatch=128,
-                      hidden=(64, 64)),
+                      hidden=(64, 64), scale_rewards=True),
 }
 
 
