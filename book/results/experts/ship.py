@@ -7,6 +7,11 @@ the validation episodes, writes every candidate's validation score to
 curve into ``oneshot/data/experts/ENV/``, and only then scores it on the 100 test
 episodes for its ``summary.json``, in the format ``oneshot expert`` writes.
 
+The shipped demonstration was then recorded from the shipped expert by
+``python -m oneshot demo --env Hopper-v5 --seed 6``: seed 6 is the first reset seed,
+counting from 0, whose episode reaches the 1,000-step time limit (from seeds 0 to 5 the
+expert falls between steps 743 and 831), as chapter 7 wants a whole episode.
+
 The candidates were saved by a commit whose run record held ``torch.__version__`` as
 torch's own ``TorchVersion`` (a ``str`` subclass, since made a plain ``str``); loading
 such a file with ``weights_only=True`` needs that one class allowed, and the copy
