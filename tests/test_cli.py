@@ -161,7 +161,8 @@ def test_imitate_trains_a_batch_of_seeds_per_core_and_saves_each_seeds_policy(tm
     # too short a run to compile; the seconds of both parts are reported
     assert summary["compile_seconds"] == 0
     assert summary["training_seconds"] == pytest.approx(summary["seconds"], abs=0.01)
-    assert "imitate: 100%" in result.stderr  # the progress bar over units
+    if summary["units"] > 1:  # one unit runs in the driver, without a bar over units
+        assert "imitate: 100%" in result.stderr  # the progress bar over units
     demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
     states = torch.as_tensor(demo.observations)
     config = gan.default_config("CartPole-v1", samples=2000)
