@@ -58,7 +58,12 @@ def learner_config(learner: str, env_id: str, seed: int, steps: int | None) -> d
     :func:`imitation_config`."""
     module = {"trpo": trpo, "gail": gail}[learner]
     budget = {} if steps is None else {"total_steps": steps}
-    return json.loads(json.dumps(asdict(module.default_config(env_id, seed=seed, **budget))))
+    config = json.loads(json.dumps(asdict(module.default_config(env_id, seed=seed, **budget))))
+    policy = config if learner == "trpo" else config["policy"]
+    for name, value in trpo.ADDED_SETTINGS.items():
+        if policy[name] == value:
+            del policy[name]
+    return config
 
 
 def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Sequence[int],

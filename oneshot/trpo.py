@@ -527,6 +527,11 @@ def save_expert(result: TRPOResult, path: str | Path, provenance: dict) -> None:
                     policy_modules(result.actor, result.normalizer).state_dict(), record)
 
 
+ADDED_SETTINGS = {"scale_rewards": False}
+"""Settings added after results were recorded, each at the value that behaves as the code did
+before: a unit of work's key (``oneshot.methods.learner_config``) leaves them out at that
+value, so a record made before the setting existed still matches its unit."""
+
 RETIRED_SETTINGS = {"fisher_fraction": 1.0}
 """Settings older checkpoints record, each at the one value that behaves as today's code."""
 

@@ -71,3 +71,27 @@ def test_the_budget_curve_reaches_ten_to_the_eighth(env_id):
     rows = {row["name"]: row for row in study.load_study(RESULTS / "study", "ablations")[env_id]}
     assert rows["budget 10^8"]["settings"]["samples"] == 100_000_000
     assert len(rows["budget 10^8"]["seed_means"]) == 5
+
+
+def test_every_committed_reproduction_unit_matches_the_unit_the_code_makes_now():
+    # a resumed `reproduce` skips a unit only when its key matches; a setting added to a
+    # trainer must leave the keys of the records made before it alone
+    # (oneshot.trpo.ADDED_SETTINGS), or every such unit would be refused
+    folder = RESULTS / "reproduction"
+    results = reproduce.load_results(folder / "results.json")
+    units = [unit for env_id in results["environments"]
+             for unit in (*reproduce.training_units(folder, env_id, reproduce.FULL, False),
+                          *reproduce.timing_units(folder, env_id, reproduce.FULL, False))]
+    assert len(units) == len(list((folder / "units").glob("*.json")))
+    for unit in units:
+        record = json.loads((folder / f"{unit.name}.json").read_text())
+        assert record["unit"]["key"] == unit.key, unit.name
+
+
+@pytest.mark.parametrize("part", list(study.PARTS))
+def test_every_committed_study_unit_matches_the_unit_the_code_makes_now(part):
+    for env_id in study.VARIANTS:
+        for variant in study.PARTS[part](env_id):
+            unit = study.variant_unit(env_id, variant)
+            record = json.loads((RESULTS / "study" / f"{unit.name}.json").read_text())
+            assert record["unit"]["key"] == unit.key, unit.name
