@@ -23,7 +23,6 @@ def minari_dataset(root, env, episodes, observation_space=None, action_space=Non
     import minari
     from minari.data_collector import EpisodeBuffer
 
-    os.environ["MINARI_DATASETS_PATH"] = str(root)
     buffers = []
     for k in range(episodes):
         sim = gym.make("CartPole-v1")
@@ -44,9 +43,17 @@ def minari_dataset(root, env, episodes, observation_space=None, action_space=Non
             actions=np.array(actions), rewards=np.array(rewards),
             terminations=np.array(terminations), truncations=np.array(truncations)))
     name = "tests/cartpole/lean-v0"
-    minari.create_dataset_from_buffers(name, buffers, env=env,
-                                       observation_space=observation_space,
-                                       action_space=action_space, data_format="hdf5")
+    before = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(root)  # where Minari writes; put back after
+    try:
+        minari.create_dataset_from_buffers(name, buffers, env=env,
+                                           observation_space=observation_space,
+                                           action_space=action_space, data_format="hdf5")
+    finally:
+        if before is None:
+            del os.environ["MINARI_DATASETS_PATH"]
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = before
     return root / name
 
 
