@@ -83,8 +83,8 @@ def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repe
     budget: no policy is scored, and nothing is chosen by this benchmark.
     """
     import warnings
+    from importlib import metadata
 
-    import numpy as np
     from sb3_contrib import TRPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
@@ -94,7 +94,7 @@ def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repe
     torch.set_num_threads(1)
     config = trpo.default_config(env_id, total_steps=steps)
     report = {"benchmark": "trpo-reference", "env": env_id, "steps": steps,
-              "reference": "sb3-contrib TRPO " + _version("sb3-contrib"),
+              "reference": "sb3-contrib TRPO " + metadata.version("sb3-contrib"),
               "settings": {k: v for k, v in vars(config).items() if k != "seed"},
               "provenance": run_record(command), "runs": []}
     for seed in range(repeats):
@@ -125,11 +125,11 @@ def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repe
             "seed": seed,
             "ours": {"steps": ours.steps, "seconds": round(ours.seconds, 2),
                      "steps_per_second": round(ours.steps / ours.seconds),
-                     "last_training_return": round(float(np.mean(ours_last)), 1)
+                     "last_training_return": round(statistics.mean(ours_last), 1)
                      if ours_last else None},
             "reference": {"steps": int(reference.num_timesteps), "seconds": round(seconds, 2),
                           "steps_per_second": round(reference.num_timesteps / seconds),
-                          "last_training_return": round(float(np.mean(episodes)), 1)
+                          "last_training_return": round(statistics.mean(episodes), 1)
                           if episodes else None},
         })
         envs.close()
@@ -140,12 +140,6 @@ def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repe
         r["ours"]["steps_per_second"] / r["reference"]["steps_per_second"]
         for r in report["runs"]), 2)
     return report
-
-
-def _version(package: str) -> str:
-    from importlib import metadata
-
-    return metadata.version(package)
 
 
 GAN_TARGETS = {

@@ -151,10 +151,10 @@ def _run_demo(args: argparse.Namespace) -> dict:
     if args.out is not None:
         check_replaceable(args.out)
         writable_folder(args.out.parent)
-    if args.export_minari is not None and (args.export_minari.exists()
-                                           or args.export_minari.is_symlink()):
-        raise OneshotError(f"{args.export_minari} exists; a dataset is written only into a "
-                           "new folder")
+    if args.export_minari is not None:  # before the episode is played, not after
+        from oneshot.datasets import check_new_folder
+
+        check_new_folder(args.export_minari)
     path = args.expert or str(shipped.expert_dir(args.env).relative_to(shipped.DATA.parent.parent)
                               / "expert.pt")
     expert = trpo.load_expert(

@@ -47,6 +47,12 @@ def dataset_id(env_id: str) -> str:
     return f"oneshot/{name}/expert-v0"
 
 
+def check_new_folder(folder: Path) -> None:
+    """A clear error if ``folder`` exists: a dataset is only ever written into a new one."""
+    if folder.exists() or folder.is_symlink():
+        raise OneshotError(f"{folder} exists; a dataset is written only into a new folder")
+
+
 def export_minari(demos: list[Demonstration], folder: str | Path) -> Path:
     """Write ``demos`` (one environment) as a Minari dataset in ``folder``, atomically.
 
@@ -60,8 +66,7 @@ def export_minari(demos: list[Demonstration], folder: str | Path) -> Path:
     env_id = demos[0].env_id
     if other := next((d.env_id for d in demos if d.env_id != env_id), None):
         raise OneshotError(f"demonstrations of {env_id} and {other} cannot share a dataset")
-    if folder.exists() or folder.is_symlink():
-        raise OneshotError(f"{folder} exists; a dataset is written only into a new folder")
+    check_new_folder(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     minari, EpisodeBuffer = _minari()
     horizon = env_spaces(env_id).max_episode_steps
