@@ -27,6 +27,7 @@ import numpy as np
 
 from oneshot.envs import EnvSpaces, env_spaces, make_env
 from oneshot.errors import OneshotError
+from oneshot.evaluate import evaluation_starts
 from oneshot.files import atomic_path
 from oneshot.policies import Policy
 
@@ -209,8 +210,12 @@ def record_demonstration(
 ) -> Demonstration:
     """Record one episode of ``policy`` on ``env_id`` as a demonstration.
 
-    The same policy and seed give the same demonstration.
+    The same policy and seed give the same demonstration.  A demonstration is what
+    the imitators train on, so it is never recorded from a test or validation start.
     """
+    if any(seed in starts for starts in evaluation_starts()):
+        raise OneshotError(f"reset seed {seed} starts a test or validation episode; record "
+                           "the demonstration from another seed")
     spaces = env_spaces(env_id)
     env = make_env(env_id, seed=seed)
     observations, actions, rewards, _ = zip(*play_episode(env, policy, seed), strict=True)

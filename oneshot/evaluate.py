@@ -30,10 +30,44 @@ TEST_SEED = 1_000_000
 """First reset seed of the test episodes, far from the seeds of any demonstration."""
 VALIDATION_SEED = 2_000_000
 """First reset seed of the validation episodes, on which every choice is made."""
-MAX_EPISODES = 1_000_000
-"""More episodes than any table needs (beyond it a typo would run for days); from
-TEST_SEED, at most this many never reach VALIDATION_SEED."""
+MAX_EPISODES = 1_000
+"""Ten times the paper's count, more than any table needs.  The test episodes are
+therefore the starts TEST_SEED .. TEST_SEED + 999, the validation episodes
+VALIDATION_SEED .. VALIDATION_SEED + 999, and :func:`training_resets` keeps every
+training run off both."""
+MAX_ENVS = 1_000
+"""Environments one training run steps side by side: each run owns a block of this many
+reset seeds."""
+_MOVED = 2**32 * MAX_ENVS
+"""Where a block that would meet the evaluation episodes goes: past the block of every
+seed a command accepts (below 2**32), and past every evaluation start."""
 _MAX_PARALLEL = 100
+
+
+def evaluation_starts() -> tuple[range, range]:
+    """The reset seeds of every test and every validation episode the code can play."""
+    return (range(TEST_SEED, TEST_SEED + MAX_EPISODES),
+            range(VALIDATION_SEED, VALIDATION_SEED + MAX_EPISODES))
+
+
+def training_resets(seed: int, num_envs: int) -> list[int]:
+    """The reset seeds a training run from ``seed`` starts its ``num_envs`` environments from.
+
+    Run ``seed`` owns the block ``seed * MAX_ENVS + i``.  The blocks of seeds 1,000 and
+    2,000 hold the test and the validation starts, so those two move past every other
+    block: no training run ever starts from an episode that scores it.  Every other
+    seed keeps the block it always had, and with it every result recorded from it.
+    """
+    if not 1 <= num_envs <= MAX_ENVS:
+        raise OneshotError(f"{num_envs} environments is outside 1..{MAX_ENVS:,}")
+    first = seed * MAX_ENVS
+    if any(_overlaps(first, starts) for starts in evaluation_starts()):
+        first += _MOVED
+    return [first + i for i in range(num_envs)]
+
+
+def _overlaps(first: int, starts: range) -> bool:
+    return first < starts.stop and starts.start < first + MAX_ENVS
 
 
 @dataclass(frozen=True)

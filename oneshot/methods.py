@@ -24,7 +24,15 @@ from oneshot import bc, gail, gan, imitation, shipped, trpo
 from oneshot.checkpoints import read_checkpoint
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import EPISODES, TEST_SEED, Evaluation, evaluate, evaluate_on
+from oneshot.evaluate import (
+    EPISODES,
+    MAX_ENVS,
+    TEST_SEED,
+    Evaluation,
+    evaluate,
+    evaluate_on,
+    training_resets,
+)
 from oneshot.policies import Policy, RandomPolicy
 from oneshot.sweeps import Unit, Worker
 from oneshot.symmetry import augment, mirror
@@ -63,6 +71,11 @@ def learner_config(learner: str, env_id: str, seed: int, steps: int | None) -> d
     for name, value in trpo.ADDED_SETTINGS.items():
         if policy[name] == value:
             del policy[name]
+    first_reset = training_resets(seed, policy["num_envs"])[0]
+    if first_reset != seed * MAX_ENVS:
+        # the seeds whose block of resets moved off the evaluation episodes: their older
+        # records trained from test or validation starts and must not match
+        config["first_reset_seed"] = first_reset
     return config
 
 

@@ -40,6 +40,7 @@ from oneshot.checkpoints import (
 )
 from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
 from oneshot.errors import OneshotError, check_setting_types
+from oneshot.evaluate import MAX_ENVS, training_resets
 from oneshot.nets import mlp
 
 # --- hyperparameters -----------------------------------------------------------
@@ -89,7 +90,7 @@ class TRPOConfig:
     def __post_init__(self) -> None:
         check_setting_types(self)
         checks = {
-            "total_steps": self.total_steps >= 1, "num_envs": self.num_envs >= 1,
+            "total_steps": self.total_steps >= 1, "num_envs": 1 <= self.num_envs <= MAX_ENVS,
             "rollout_steps": self.rollout_steps >= 1, "gamma": 0 < self.gamma <= 1,
             "gae_lambda": 0 <= self.gae_lambda <= 1, "max_kl": self.max_kl > 0,
             "damping": self.damping >= 0, "cg_iterations": self.cg_iterations >= 1,
@@ -592,7 +593,7 @@ def train(config: TRPOConfig, progress: bool = False,
     scaler = ReturnScaler(config.num_envs, config.gamma) if config.scale_rewards else None
 
     envs = make_vector_env(config.env_id, config.num_envs)
-    obs, _ = envs.reset(seed=[config.seed * 1000 + i for i in range(config.num_envs)])
+    obs, _ = envs.reset(seed=training_resets(config.seed, config.num_envs))
     normalizer.update(obs)
     running_returns = np.zeros(config.num_envs)
     batch_size = config.num_envs * config.rollout_steps
