@@ -9,8 +9,10 @@ episodes for its ``summary.json``, in the format ``oneshot expert`` writes.
 
 The shipped demonstration was then recorded from the shipped expert by
 ``python -m oneshot demo --env Hopper-v5 --seed 6``: seed 6 is the first reset seed,
-counting from 0, whose episode reaches the 1,000-step time limit (from seeds 0 to 5 the
-expert falls between steps 743 and 831), as chapter 7 wants a whole episode.
+counting from 0, whose episode reached the 1,000-step time limit on the Intel Xeon that
+recorded it (from seeds 0 to 5 the expert fell there between steps 743 and 831), as chapter 7
+wants a whole episode.  Which seeds reach the limit depends on the CPU: ``demo_seeds.py``
+records them where it runs.
 
 The candidates were saved by a commit whose run record held ``torch.__version__`` as
 torch's own ``TorchVersion`` (a ``str`` subclass, since made a plain ``str``); loading
