@@ -160,8 +160,10 @@ def _run_demo(args: argparse.Namespace) -> dict:
     expert = trpo.load_expert(
         args.expert or shipped.expert_dir(args.env) / "expert.pt", args.env
     )
+    from oneshot.provenance import demonstration_record
+
     demo = record_demonstration(args.env, expert, args.seed, provenance={
-        "command": args.command_line, "policy": f"TRPO expert {path}",
+        **demonstration_record(args.command_line), "policy": f"TRPO expert {path}",
         "expert": expert.provenance,
     })
     written = []
