@@ -34,6 +34,7 @@ if __name__ == "__main__":
     write_json(out / "validation.json", {
         "env": env_id, "seed": seed, "overrides": overrides, "steps": result.steps,
         "seconds": round(result.seconds, 1), "validation_seed": VALIDATION_SEED,
+        "evaluation_seeds": score.seeds,
         "val_mean": score.mean, "val_std": score.std,
         "val_returns": [float(r) for r in score.returns],
         "provenance": provenance})

@@ -3,7 +3,8 @@
 Run as ``python ship.py ENV CANDIDATE_DIR [CANDIDATE_DIR ...]`` from the checkout, each
 folder written by ``candidate.py``.  It picks the candidate with the best mean return on
 the validation episodes, writes every candidate's validation score to
-``book/results/experts/ENV-search.json``, copies the chosen one's weights and learning
+``book/results/experts/ENV-search.json`` (with the validation episodes' seeds and this
+run's record: commit, CPU, cores, threads), copies the chosen one's weights and learning
 curve into ``oneshot/data/experts/ENV/``, and only then scores it on the 100 test
 episodes for its ``summary.json``, in the format ``oneshot expert`` writes.
 
@@ -35,6 +36,7 @@ from oneshot.provenance import run_record
 if __name__ == "__main__":
     torch.set_num_threads(1)
     env_id, folders = sys.argv[1], [Path(arg) for arg in sys.argv[2:]]
+    made = run_record("python book/results/experts/ship.py " + " ".join(sys.argv[1:]))
     scores = [json.loads((folder / "validation.json").read_text()) for folder in folders]
     search = [{"folder": str(folder), "overrides": score["overrides"], "steps": score["steps"],
                "seconds": score["seconds"], "val_mean": score["val_mean"],
@@ -42,8 +44,10 @@ if __name__ == "__main__":
     best = max(range(len(folders)), key=lambda k: scores[k]["val_mean"])
     write_json(Path("book/results/experts") / f"{env_id}-search.json",
                {"env": env_id, "validation_seed": scores[best]["validation_seed"],
-                "episodes": len(scores[best]["val_returns"]), "candidates": search,
-                "chosen": search[best]})
+                "episodes": len(scores[best]["val_returns"]),
+                "evaluation_seeds": {"first": scores[best]["validation_seed"],
+                                     "count": len(scores[best]["val_returns"])},
+                "candidates": search, "chosen": search[best], "provenance": made})
 
     destination = shipped.DATA / "experts" / env_id
     destination.mkdir(parents=True, exist_ok=True)
@@ -63,7 +67,6 @@ if __name__ == "__main__":
         "seconds": round(seconds, 2), "steps_per_second": round(curve[-1]["steps"] / seconds),
         "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
         "eval_std": evaluation.std, "chosen_on_validation": search[best],
-        "provenance": {**provenance, "shipped_by": run_record(
-            "python book/results/experts/ship.py " + " ".join(sys.argv[1:]))}})
+        "provenance": {**provenance, "shipped_by": made}})
     print(f"{env_id}: shipped {folders[best]} (validation {scores[best]['val_mean']:.1f}); "
           f"test {evaluation.mean:.1f} +- {evaluation.std:.1f} over 100 episodes")
