@@ -110,8 +110,12 @@ def run_record(command: str) -> dict:
 
 def demonstration_record(command: str) -> dict:
     """:func:`run_record` of a demonstration, with the evaluation episodes its start is kept
-    out of (``oneshot.demos.record_demonstration`` refuses them): ``evaluation_seeds`` holds
-    the test and the validation block, each ``{"first": seed, "count": episodes}``."""
-    return {**run_record(command), "evaluation_seeds": {
-        "test": {"first": TEST_SEED, "count": MAX_EPISODES},
-        "validation": {"first": VALIDATION_SEED, "count": MAX_EPISODES}}}
+    out of (``oneshot.demos.record_demonstration`` refuses them) as ``evaluation_seeds``."""
+    return {**run_record(command), "evaluation_seeds": evaluation_blocks()}
+
+
+def evaluation_blocks() -> dict:
+    """Every test and every validation episode the code can play, each block
+    ``{"first": seed, "count": episodes}``."""
+    return {"test": {"first": TEST_SEED, "count": MAX_EPISODES},
+            "validation": {"first": VALIDATION_SEED, "count": MAX_EPISODES}}

@@ -4,8 +4,10 @@ Run once as ``python book/results/experts/migrate_provenance.py`` from a clean c
 Each record made before every one of them carried a full run record is given the fields
 it lacked: the commit that produced it, the CPU (model, vendor, family, model, stepping,
 vector extensions, torch's kernel set), the cores, torch's threads and the evaluation
-episodes' seeds.  Nothing already in a record changes: fields are only added, and their
-names are listed under ``added_later`` in the record they were added to.
+episodes' seeds (a demonstration's: the test and validation blocks its start lies outside,
+checked here, as ``demo`` now records them).  Nothing already in a record changes: fields
+are only added, and their names are listed under ``added_later`` in the record they were
+added to.
 
 A fact nobody wrote down is not guessed.  It is taken from git where git proves it (the
 commit that added the file is ``committed_in``, which is not the commit that produced it),
@@ -34,7 +36,7 @@ from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate, evaluation_starts
 from oneshot.files import write_json
-from oneshot.provenance import CPU_FIELDS, NOT_RECORDED, demonstration_record, run_record
+from oneshot.provenance import CPU_FIELDS, NOT_RECORDED, evaluation_blocks, run_record
 
 ROOT = Path(__file__).resolve().parents[3]
 COMMAND = "python book/results/experts/migrate_provenance.py"
@@ -123,7 +125,8 @@ def migrate_searches() -> None:
     write_json(path, add(search, {"provenance": provenance}))
 
 
-def migrate_summaries() -> None:
+def migrate_summaries(cartpole: dict) -> None:
+    """The summaries; ``cartpole`` is the CartPole expert's :func:`rescored` seeds."""
     for env_id in ("CartPole-v1", "Pendulum-v1", "Hopper-v5"):
         relative = f"oneshot/data/experts/{env_id}/summary.json"
         summary = json.loads((ROOT / relative).read_text())
@@ -137,14 +140,17 @@ def migrate_summaries() -> None:
             write_json(ROOT / relative, {**summary, "provenance": provenance})
         else:  # CartPole's: no run record, its command kept beside the numbers, no seeds
             write_json(ROOT / relative, add(summary, {
-                **rescored(env_id, summary), "provenance": {
+                **cartpole, "provenance": {
                     "git_commit": NOT_RECORDED, **unrecorded_machine({}),
                     "committed_in": COMMITTED_IN[relative], "command": summary["command"]}}))
 
 
-def rescored(env_id: str, summary: dict) -> dict:
-    """The evaluation seeds ``oneshot expert`` used when it wrote ``summary``, confirmed by
-    scoring the shipped expert on them again; refused if the recorded mean is not matched."""
+def rescored(env_id: str) -> dict:
+    """The evaluation seeds ``oneshot expert`` used when it wrote the summary of ``env_id``,
+    confirmed by scoring the shipped expert on them again; refused unless the recorded mean
+    and std are matched.  Run before anything is written, so its run record is of a clean
+    checkout."""
+    summary = json.loads((ROOT / f"oneshot/data/experts/{env_id}/summary.json").read_text())
     if summary["eval_episodes"] != CARTPOLE_SEEDS["count"]:
         raise OneshotError(f"{env_id}: {summary['eval_episodes']} episodes recorded, not 100")
     torch.set_num_threads(1)
@@ -158,13 +164,13 @@ def rescored(env_id: str, summary: dict) -> dict:
         "how": f"not recorded when made: oneshot expert as of {CARTPOLE_ADDED[:7]}, the commit "
                "that added this summary, scored on evaluate's default episodes, EVALUATION_SEED "
                "1,000,000 and EPISODES 100; the shipped expert, whose weights are that "
-               "commit's, scored on them again",
+               "commit's, scored on them again: 500.0, as recorded (it scores 500.0 on other "
+               "blocks too, so the re-score agrees with the record; the code names the seeds)",
         "rescore": {"evaluation_seeds": score.seeds, "eval_mean": score.mean,
                     "eval_std": score.std, "provenance": run_record(COMMAND)}}}
 
 
 def migrate_demos() -> None:
-    blocks = demonstration_record(COMMAND)["evaluation_seeds"]  # the blocks, not this run
     for env_id in ("CartPole-v1", "Pendulum-v1", "Hopper-v5"):
         relative = f"oneshot/data/demos/{env_id}.npz"
         demo = Demonstration.load(ROOT / relative, env_id)
@@ -172,7 +178,7 @@ def migrate_demos() -> None:
             raise OneshotError(f"{relative}: reset seed {demo.seed} starts an evaluation episode")
         migrated = dataclasses.replace(demo, provenance=add(demo.provenance, {
             "git_commit": NOT_RECORDED, **unrecorded_machine(demo.provenance),
-            "committed_in": COMMITTED_IN[relative], "evaluation_seeds": blocks}))
+            "committed_in": COMMITTED_IN[relative], "evaluation_seeds": evaluation_blocks()}))
         if migrated.digest() != demo.digest():
             raise OneshotError(f"{relative}: the migration would change the arrays")
         migrated.save(ROOT / relative)
@@ -180,6 +186,7 @@ def migrate_demos() -> None:
 
 if __name__ == "__main__":
     check_history()
+    cartpole = rescored("CartPole-v1")
     migrate_searches()
-    migrate_summaries()
+    migrate_summaries(cartpole)
     migrate_demos()
