@@ -21,6 +21,8 @@ import torch
 
 from oneshot.evaluate import MAX_EPISODES, TEST_SEED, VALIDATION_SEED
 
+CPUINFO = Path("/proc/cpuinfo")
+"""Where Linux describes the CPU; elsewhere the CPU fields say "unknown"."""
 NOT_RECORDED = "not recorded"
 """What a record says of a fact nobody wrote down when it was made."""
 VECTOR_EXTENSIONS = (
@@ -64,11 +66,11 @@ def cores() -> int:
 
 
 def _cpuinfo() -> dict[str, str]:
-    """The first processor's lines of /proc/cpuinfo (every core of a machine is alike), or
+    """The first processor's lines of :data:`CPUINFO` (every core of a machine is alike), or
     nothing where there is no such file."""
     fields: dict[str, str] = {}
     try:
-        with open("/proc/cpuinfo") as cpuinfo:
+        with open(CPUINFO) as cpuinfo:
             for line in cpuinfo:
                 if not line.strip():
                     if fields:
