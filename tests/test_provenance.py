@@ -92,9 +92,9 @@ def test_machine_reads_the_first_processor_of_an_x86_or_arm_cpuinfo(monkeypatch,
 def check_run_record(made: dict, where: str) -> None:
     """The fields every committed record carries, each known or explicitly not recorded."""
     commit = made.get("git_commit")
-    assert commit == NOT_RECORDED or COMMIT.fullmatch(commit), f"{where}: commit {commit!r}"
+    assert commit == NOT_RECORDED or COMMIT.fullmatch(str(commit)), f"{where}: commit {commit!r}"
     if commit == NOT_RECORDED:
-        assert COMMIT.fullmatch(made.get("committed_in", "")), f"{where}: no committed_in"
+        assert COMMIT.fullmatch(str(made.get("committed_in"))), f"{where}: no committed_in"
     assert isinstance(made.get("cpu"), str) and made["cpu"], f"{where}: no cpu"
     extensions = made.get("vector_extensions")
     assert extensions == NOT_RECORDED or (
