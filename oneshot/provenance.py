@@ -77,7 +77,7 @@ def _cpuinfo() -> dict[str, str]:
                         break
                     continue
                 key, _, value = line.partition(":")
-                fields.setdefault(key.strip(), value.strip())
+                fields[key.strip()] = value.strip()
     except OSError:
         pass
     return fields
