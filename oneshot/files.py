@@ -32,12 +32,16 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path; on success it replaces ``path`` in one rename.
 
     The file gets the usual mode for the umask (0644 under 0022), as a
-    plain ``open`` would give it.
+    plain ``open`` would give it.  A write that fails (a full disk) leaves
+    ``path`` as it was and raises an ``OSError`` that names ``path``.
     """
     path = Path(path)
     check_replaceable(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as error:
+        raise _naming(error, path, None) from None
     os.close(fd)
     try:
         yield Path(tmp)
@@ -47,9 +51,19 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         check_replaceable(path)  # nothing may have taken its place while we wrote
         os.replace(tmp, path)
         _fsync_folder(path.parent)
+    except OSError as error:
+        raise _naming(error, path, tmp) from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _naming(error: OSError, path: Path, tmp: str | None) -> OSError:
+    """``error`` about writing ``path``: a failed write or fsync names no file, and the
+    temporary file's name would mean nothing to the reader."""
+    if error.filename not in (None, tmp):
+        return error
+    return OSError(error.errno, error.strerror or str(error), str(path))
 
 
 def _umask() -> int:
