@@ -150,9 +150,16 @@ def claim_folder(folder: str | os.PathLike) -> Iterator[Path]:
             descriptor = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
         except OSError as error:
             raise OneshotError(f"{lock} cannot be a lock file ({error.strerror})") from None
-        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+        status = os.fstat(descriptor)
+        if status.st_nlink == 0:  # the run before us removed it after our open: open anew
             os.close(descriptor)
-            raise OneshotError(f"{lock} is not a regular file; remove it")
+            continue
+        # nor into a hard link: the pid would replace the content of the file's other names
+        if not stat.S_ISREG(status.st_mode) or status.st_nlink != 1:
+            os.close(descriptor)
+            what = ("not a regular file" if not stat.S_ISREG(status.st_mode)
+                    else f"a hard link of another file ({status.st_nlink} names)")
+            raise OneshotError(f"{lock} is {what}; remove it")
         try:
             fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -165,8 +172,11 @@ def claim_folder(folder: str | os.PathLike) -> Iterator[Path]:
             break
         os.close(descriptor)
     try:
-        os.ftruncate(descriptor, 0)
-        os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
+        try:
+            os.ftruncate(descriptor, 0)
+            os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
+        except OSError as error:  # a full disk
+            raise OSError(error.errno, error.strerror, str(lock)) from None
         yield folder
     finally:
         lock.unlink(missing_ok=True)  # while still locked, so no one else's file goes
