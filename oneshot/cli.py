@@ -423,25 +423,49 @@ def _run_study(args: argparse.Namespace) -> dict:
 
 
 def _add_execute(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("notebooks", type=Path, nargs="+", help="chapters to execute in place")
+    parser.add_argument("notebooks", type=Path, nargs="+",
+                        help="chapters to execute; each is replaced by its executed version in "
+                        "one rename, only once it has run to the end and been written in full")
 
 
 def _run_execute(args: argparse.Namespace) -> dict:
+    import json
     import subprocess
 
+    from oneshot.files import atomic_path, check_in_place
     from oneshot.sweeps import die_with_parent
 
     for notebook in args.notebooks:
-        if notebook.suffix != ".ipynb" or not notebook.is_file():
+        if notebook.suffix != ".ipynb" or not (notebook.is_file() or notebook.is_symlink()):
             raise OneshotError(f"{notebook} is not a notebook file")
+        check_in_place(notebook)
     for notebook in args.notebooks:
+        # executed onto stdout, then written beside the notebook and renamed over it: a failed
+        # cell or a full disk leaves the notebook as it was (nbconvert --inplace truncates it)
         command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
-                   "--inplace", "--ExecutePreprocessor.timeout=900", str(notebook)]
-        run = subprocess.run(command, capture_output=True, text=True,
-                             preexec_fn=die_with_parent)
+                   "--stdout", "--ExecutePreprocessor.timeout=900", str(notebook)]
+        run = subprocess.run(command, capture_output=True, preexec_fn=die_with_parent)
         if run.returncode != 0:
-            raise OneshotError(f"{notebook} failed to execute ({_last_error(run.stderr)}); "
+            raise OneshotError(f"{notebook} failed to execute "
+                               f"({_last_error(run.stderr.decode(errors='replace'))}); "
                                "its file is unchanged")
+        try:
+            executed = json.loads(run.stdout)
+        except ValueError:
+            executed = None
+        if not isinstance(executed, dict) or "cells" not in executed:
+            raise OneshotError(f"{notebook}: nbconvert printed no notebook; its file is unchanged")
+        before = notebook.stat().st_ino
+        check_in_place(notebook)  # nothing may have taken its place while it ran
+        try:
+            with atomic_path(notebook) as tmp:
+                tmp.write_bytes(run.stdout)
+        except OSError as error:
+            # the rename is the last step but one: after it, the file holds the executed notebook
+            state = ("its file is unchanged" if notebook.stat().st_ino == before
+                     else "its file holds the executed notebook")
+            raise OneshotError(f"cannot write {notebook} ({error.strerror or error}); "
+                               f"{state}") from None
         print(f"executed {notebook}")
     return {"executed": [str(n) for n in args.notebooks]}
 

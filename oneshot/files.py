@@ -86,6 +86,22 @@ def check_replaceable(path: str | os.PathLike) -> None:
         raise OneshotError(f"{path} is {kind}; refusing to replace it")
 
 
+def check_in_place(path: str | os.PathLike) -> None:
+    """A clear error unless ``path`` is a regular file with one name, which a command that
+    replaces a file by its own new version (``execute``) may rename over: a symlink would be
+    replaced by a file and its target left as it was, and a hard link parted from its other
+    names."""
+    path = Path(path)
+    status = path.lstat()
+    if stat.S_ISLNK(status.st_mode):
+        raise OneshotError(f"{path} is a symlink; refusing to replace it (name the file itself)")
+    if not stat.S_ISREG(status.st_mode):
+        raise OneshotError(f"{path} is not a file; refusing to replace it")
+    if status.st_nlink != 1:
+        raise OneshotError(f"{path} is a hard link ({status.st_nlink} names share it); refusing "
+                           "to replace it")
+
+
 def _fsync_folder(folder: Path) -> None:
     descriptor = os.open(folder, os.O_RDONLY)
     try:
