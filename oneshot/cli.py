@@ -136,6 +136,8 @@ def _add_demo(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--expert", help="expert checkpoint (default: the shipped expert)")
     parser.add_argument("--seed", type=_seed, required=True, help="reset seed of the episode")
     parser.add_argument("--out", type=Path, help="the .npz file to write")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing --out file (in one rename, once written)")
     parser.add_argument("--export-minari", type=Path, metavar="DIR",
                         help="also (or instead) write the episode as a Minari dataset in the "
                         "new folder DIR")
@@ -150,6 +152,8 @@ def _run_demo(args: argparse.Namespace) -> dict:
                            "--export-minari DIR, or both")
     if args.out is not None:
         check_replaceable(args.out)
+        if args.out.exists() and not args.overwrite:
+            raise OneshotError(f"{args.out} exists; pass --overwrite to replace it")
         writable_folder(args.out.parent)
     if args.export_minari is not None:  # before the episode is played, not after
         from oneshot.datasets import check_new_folder
