@@ -207,7 +207,8 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mirror", action="store_true",
                         help="add the demonstration's mirror image (chapter 6)")
     parser.add_argument("--overwrite", action="store_true",
-                        help="replace the policies of a finished run")
+                        help="replace a finished run; nothing is deleted: it is first moved, "
+                        "whole, into the hidden folder OUT/.replaced-N")
     _add_executor(parser)
 
 
@@ -244,6 +245,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from oneshot import methods, sweeps
+    from oneshot.files import SETTING_ASIDE, set_aside
 
     if args.seed + args.seeds > 2**32:
         raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
@@ -256,6 +258,9 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     start = time.perf_counter()
     with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
                       progress=True, command=args.command_line) as sweep:
+        if (args.out / SETTING_ASIDE).exists() and not args.overwrite:
+            raise OneshotError(f"{args.out / SETTING_ASIDE} holds a run an interrupted "
+                               "--overwrite was setting aside; pass --overwrite to finish")
         if (args.out / outputs[-1]).exists() and not args.overwrite:
             raise OneshotError(f"{args.out / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:
@@ -266,9 +271,11 @@ def _run_imitate(args: argparse.Namespace) -> dict:
         units = [methods.imitation_unit(
             f"units/seeds{group[0]}-{group[-1]}", method, args.env, demo, group, overrides,
             [f"policy_seed{seed}.pt" for seed in group], None, provenance) for group in groups]
+        if args.overwrite:  # before the new run writes anything, so that no file mixes in
+            replaced = set_aside(args.out, _replaced(args.out, units))
+            if replaced:
+                print(f"{args.out}: what the new run replaces is set aside in {replaced}")
         _refuse_other_groups(args.out, units)
-        if args.overwrite:
-            sweep.forget(units)
         records = list(sweep.run(units, desc="imitate").values())
         seconds = sum(record["seconds"] for record in records)
         compiling = sum(record["compile_seconds"] for record in records)
@@ -289,6 +296,33 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {samples} samples in "
           f"{seconds:.1f} s of training in {len(units)} unit(s){compiled}; policies in {args.out}")
     return summary
+
+
+def _replaced(out: Path, units: list) -> list[str]:
+    """What ``imitate --overwrite`` sets aside: a finished run whole, its summary first; of an
+    unfinished run, all but the records of these very units and their policies, which resume
+    (so that an overwrite killed half-way resumes, by the same command or the plain one)."""
+    from oneshot.files import SETTING_ASIDE
+    from oneshot.sweeps import read_record
+
+    finished = any((place / "summary.json").exists() for place in (out, out / SETTING_ASIDE))
+    keys = {f"{unit.name}.json": unit.key for unit in units}
+    kept: list[str] = []
+    vouched: set[str] = set()
+    for path in sorted((out / "units").glob("*.json")):
+        name = path.relative_to(out).as_posix()
+        try:
+            meta = read_record(path)["unit"]
+        except OneshotError:  # unreadable: it cannot resume, so it goes too
+            continue
+        if not finished and meta.get("key") == keys.get(name):
+            kept.append(name)
+            vouched |= set(meta.get("files") or {})
+    records = ([path.relative_to(out).as_posix() for path in sorted((out / "units").iterdir())
+                if path.relative_to(out).as_posix() not in kept] if kept else ["units"])
+    policies = [path.name for path in sorted(out.glob("policy_seed*.pt"))
+                if path.name not in vouched]
+    return ["summary.json", "curves.json", *records, *policies]
 
 
 def _refuse_other_groups(out: Path, units: list) -> None:

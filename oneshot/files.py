@@ -6,7 +6,9 @@ rename within one directory is atomic, so a reader sees either the old file
 or the new one.  A destination that exists and is not a regular file (a
 symlink, a device, a folder) is never replaced.  A folder that a run writes
 into is claimed first with :func:`claim_folder`, so a second run into it
-stops at once instead of mixing its results in.
+stops at once instead of mixing its results in; its lock file is never a
+link to another file.  What ``imitate --overwrite`` replaces is first moved aside,
+whole, with :func:`set_aside`: nothing is deleted.
 """
 
 import fcntl
@@ -15,7 +17,7 @@ import math
 import os
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -204,3 +206,44 @@ def _same_file(descriptor: int, path: Path) -> bool:
         return os.stat(path).st_ino == os.fstat(descriptor).st_ino
     except FileNotFoundError:
         return False
+
+
+SETTING_ASIDE = ".replacing"
+"""The hidden folder :func:`set_aside` fills, then renames ``.replaced-N`` once it holds all."""
+
+
+def set_aside(folder: str | os.PathLike, names: Sequence[str]) -> Path | None:
+    """Move these files and folders of ``folder`` (paths relative to it) into a new hidden
+    folder ``folder/.replaced-N``, as a whole, and return it (None when none of them exists).
+
+    Nothing is deleted: what ``--overwrite`` replaces stays there until its
+    owner removes it.  The entries are moved, in the order given, into
+    ``.replacing``, which becomes ``.replaced-N`` in one rename once it holds
+    them all; a set-aside killed half-way leaves ``.replacing`` behind, and the
+    next call moves the rest into it and finishes.
+    """
+    folder = Path(folder)
+    pending = folder / SETTING_ASIDE
+    present = [name for name in dict.fromkeys(names) if os.path.lexists(folder / name)]
+    if not present and not os.path.lexists(pending):
+        return None
+    if pending.is_symlink() or (pending.exists() and not pending.is_dir()):
+        raise OneshotError(f"{pending} is not a folder; move it away")
+    pending.mkdir(exist_ok=True)
+    touched = {folder, pending}
+    for name in present:
+        source, target = folder / name, pending / name
+        if os.path.lexists(target):
+            raise OneshotError(f"{source} and {target} both exist; move one of them away")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(source, target)
+        touched |= {source.parent, target.parent}
+    for parent in touched:  # every rename on disk before the new run writes anything
+        _fsync_folder(parent)
+    number = 1
+    while os.path.lexists(folder / f".replaced-{number}"):
+        number += 1
+    done = folder / f".replaced-{number}"
+    os.rename(pending, done)
+    _fsync_folder(folder)
+    return done

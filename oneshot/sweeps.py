@@ -459,11 +459,6 @@ class Sweep:
         write_json(path, {**finished.record, "unit": meta})
         return read_record(path)  # as a resumed run reads it: JSON's lists, not tuples
 
-    def forget(self, units: list[Unit]) -> None:
-        """Delete the units' records, so that the next :meth:`run` does them again."""
-        for unit in units:
-            self.path(unit).unlink(missing_ok=True)
-
     def check_arguments(self, arguments: dict) -> None:
         """Record a new sweep's arguments, or check that a resumed one has the same."""
         manifest = self.folder / "arguments.json"
