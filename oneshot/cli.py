@@ -579,12 +579,23 @@ def _run_bench(args: argparse.Namespace) -> dict:
 @contextmanager
 def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterator[None]:
     """--out checked and claimed before the work: writable, not held by another run, without
-    the run's last output (it finished) unless --overwrite, and with every output replaceable."""
+    the run's last output (it finished) unless --overwrite, and with every output replaceable.
+    With --overwrite a finished run is set aside whole first, its last output first, so that a
+    run killed half-way never leaves the old summary beside a new file."""
+    from oneshot.files import SETTING_ASIDE, set_aside
+
     with claim_folder(folder):
-        if (folder / outputs[-1]).exists() and not overwrite:
+        pending, finished = (folder / SETTING_ASIDE).exists(), (folder / outputs[-1]).exists()
+        if pending and not overwrite:
+            raise OneshotError(f"{folder / SETTING_ASIDE} holds a run an interrupted "
+                               "--overwrite was setting aside; pass --overwrite to finish")
+        if finished and not overwrite:
             raise OneshotError(f"{folder / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:
             check_replaceable(folder / name)
+        if pending or finished:
+            replaced = set_aside(folder, [outputs[-1], *outputs[:-1]])
+            print(f"{folder}: the run replaced is set aside in {replaced}")
         yield
 
 
