@@ -7,8 +7,8 @@ or the new one.  A destination that exists and is not a regular file (a
 symlink, a device, a folder) is never replaced.  A folder that a run writes
 into is claimed first with :func:`claim_folder`, so a second run into it
 stops at once instead of mixing its results in; its lock file is never a
-link to another file.  What ``imitate --overwrite`` replaces is first moved aside,
-whole, with :func:`set_aside`: nothing is deleted.
+link to another file.  A run that ``--overwrite`` replaces is first moved aside,
+whole, with :func:`set_aside`, never deleted.
 """
 
 import fcntl
