@@ -62,8 +62,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 def _naming(error: OSError, path: Path, tmp: str | None) -> OSError:
     """``error`` about writing ``path``: a failed write or fsync names no file, and the
-    temporary file's name would mean nothing to the reader."""
-    if error.filename not in (None, tmp):
+    temporary file's name would mean nothing to the reader.  An error of a message alone
+    (no errno) says what it means already."""
+    if error.filename not in (None, tmp) or error.errno is None:
         return error
     return OSError(error.errno, error.strerror or str(error), str(path))
 
