@@ -479,7 +479,7 @@ def _run_execute(args: argparse.Namespace) -> dict:
         check_in_place(notebook)
     for notebook in args.notebooks:
         # executed onto stdout, then written beside the notebook and renamed over it: a failed
-        # cell or a full disk leaves the notebook as it was (nbconvert --inplace truncates it)
+        # cell or a full disk leaves the notebook as it was (--inplace left it truncated)
         command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
                    "--stdout", "--ExecutePreprocessor.timeout=900", str(notebook)]
         run = subprocess.run(command, capture_output=True, preexec_fn=die_with_parent)
