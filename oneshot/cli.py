@@ -136,6 +136,8 @@ def _add_demo(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--expert", help="expert checkpoint (default: the shipped expert)")
     parser.add_argument("--seed", type=_seed, required=True, help="reset seed of the episode")
     parser.add_argument("--out", type=Path, help="the .npz file to write")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing --out file (in one rename, once written)")
     parser.add_argument("--export-minari", type=Path, metavar="DIR",
                         help="also (or instead) write the episode as a Minari dataset in the "
                         "new folder DIR")
@@ -150,6 +152,8 @@ def _run_demo(args: argparse.Namespace) -> dict:
                            "--export-minari DIR, or both")
     if args.out is not None:
         check_replaceable(args.out)
+        if args.out.exists() and not args.overwrite:
+            raise OneshotError(f"{args.out} exists; pass --overwrite to replace it")
         writable_folder(args.out.parent)
     if args.export_minari is not None:  # before the episode is played, not after
         from oneshot.datasets import check_new_folder
@@ -205,7 +209,8 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mirror", action="store_true",
                         help="add the demonstration's mirror image (chapter 6)")
     parser.add_argument("--overwrite", action="store_true",
-                        help="replace the policies of a finished run")
+                        help="replace a finished run; nothing is deleted: it is first moved, "
+                        "whole, into the hidden folder OUT/.replaced-N")
     _add_executor(parser)
 
 
@@ -242,6 +247,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from oneshot import methods, sweeps
+    from oneshot.files import SETTING_ASIDE, set_aside
 
     if args.seed + args.seeds > 2**32:
         raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
@@ -254,6 +260,9 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     start = time.perf_counter()
     with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
                       progress=True, command=args.command_line) as sweep:
+        if (args.out / SETTING_ASIDE).exists() and not args.overwrite:
+            raise OneshotError(f"{args.out / SETTING_ASIDE} holds a run an interrupted "
+                               "--overwrite was setting aside; pass --overwrite to finish")
         if (args.out / outputs[-1]).exists() and not args.overwrite:
             raise OneshotError(f"{args.out / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:
@@ -264,9 +273,11 @@ def _run_imitate(args: argparse.Namespace) -> dict:
         units = [methods.imitation_unit(
             f"units/seeds{group[0]}-{group[-1]}", method, args.env, demo, group, overrides,
             [f"policy_seed{seed}.pt" for seed in group], None, provenance) for group in groups]
+        if args.overwrite:  # before the new run writes anything, so that no file mixes in
+            replaced = set_aside(args.out, _replaced(args.out, units))
+            if replaced:
+                print(f"{args.out}: what the new run replaces is set aside in {replaced}")
         _refuse_other_groups(args.out, units)
-        if args.overwrite:
-            sweep.forget(units)
         records = list(sweep.run(units, desc="imitate").values())
         seconds = sum(record["seconds"] for record in records)
         compiling = sum(record["compile_seconds"] for record in records)
@@ -287,6 +298,33 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {samples} samples in "
           f"{seconds:.1f} s of training in {len(units)} unit(s){compiled}; policies in {args.out}")
     return summary
+
+
+def _replaced(out: Path, units: list) -> list[str]:
+    """What ``imitate --overwrite`` sets aside: a finished run whole, its summary first; of an
+    unfinished run, all but the records of these very units and their policies, which resume
+    (so that an overwrite killed half-way resumes, by the same command or the plain one)."""
+    from oneshot.files import SETTING_ASIDE
+    from oneshot.sweeps import read_record
+
+    finished = any((place / "summary.json").exists() for place in (out, out / SETTING_ASIDE))
+    keys = {f"{unit.name}.json": unit.key for unit in units}
+    kept: list[str] = []
+    vouched: set[str] = set()
+    for path in sorted((out / "units").glob("*.json")):
+        name = path.relative_to(out).as_posix()
+        try:
+            meta = read_record(path)["unit"]
+        except OneshotError:  # unreadable: it cannot resume, so it goes too
+            continue
+        if not finished and meta.get("key") == keys.get(name):
+            kept.append(name)
+            vouched |= set(meta.get("files") or {})
+    records = ([path.relative_to(out).as_posix() for path in sorted((out / "units").iterdir())
+                if path.relative_to(out).as_posix() not in kept] if kept else ["units"])
+    policies = [path.name for path in sorted(out.glob("policy_seed*.pt"))
+                if path.name not in vouched]
+    return ["summary.json", "curves.json", *records, *policies]
 
 
 def _refuse_other_groups(out: Path, units: list) -> None:
@@ -425,25 +463,49 @@ def _run_study(args: argparse.Namespace) -> dict:
 
 
 def _add_execute(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("notebooks", type=Path, nargs="+", help="chapters to execute in place")
+    parser.add_argument("notebooks", type=Path, nargs="+",
+                        help="chapters to execute; each is replaced by its executed version in "
+                        "one rename, only once it has run to the end and been written in full")
 
 
 def _run_execute(args: argparse.Namespace) -> dict:
+    import json
     import subprocess
 
+    from oneshot.files import atomic_path, check_in_place
     from oneshot.sweeps import die_with_parent
 
     for notebook in args.notebooks:
-        if notebook.suffix != ".ipynb" or not notebook.is_file():
+        if notebook.suffix != ".ipynb" or not (notebook.is_file() or notebook.is_symlink()):
             raise OneshotError(f"{notebook} is not a notebook file")
+        check_in_place(notebook)
     for notebook in args.notebooks:
+        # executed onto stdout, then written beside the notebook and renamed over it: a failed
+        # cell or a full disk leaves the notebook as it was (--inplace left it truncated)
         command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
-                   "--inplace", "--ExecutePreprocessor.timeout=900", str(notebook)]
-        run = subprocess.run(command, capture_output=True, text=True,
-                             preexec_fn=die_with_parent)
+                   "--stdout", "--ExecutePreprocessor.timeout=900", str(notebook)]
+        run = subprocess.run(command, capture_output=True, preexec_fn=die_with_parent)
         if run.returncode != 0:
-            raise OneshotError(f"{notebook} failed to execute ({_last_error(run.stderr)}); "
+            raise OneshotError(f"{notebook} failed to execute "
+                               f"({_last_error(run.stderr.decode(errors='replace'))}); "
                                "its file is unchanged")
+        try:
+            executed = json.loads(run.stdout)
+        except ValueError:
+            executed = None
+        if not isinstance(executed, dict) or "cells" not in executed:
+            raise OneshotError(f"{notebook}: nbconvert printed no notebook; its file is unchanged")
+        before = notebook.stat().st_ino
+        check_in_place(notebook)  # nothing may have taken its place while it ran
+        try:
+            with atomic_path(notebook) as tmp:
+                tmp.write_bytes(run.stdout)
+        except OSError as error:
+            # the rename is the last step but one: after it, the file holds the executed notebook
+            state = ("its file is unchanged" if notebook.stat().st_ino == before
+                     else "its file holds the executed notebook")
+            raise OneshotError(f"cannot write {notebook} ({error.strerror or error}); "
+                               f"{state}") from None
         print(f"executed {notebook}")
     return {"executed": [str(n) for n in args.notebooks]}
 
@@ -519,12 +581,23 @@ def _run_bench(args: argparse.Namespace) -> dict:
 @contextmanager
 def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterator[None]:
     """--out checked and claimed before the work: writable, not held by another run, without
-    the run's last output (it finished) unless --overwrite, and with every output replaceable."""
+    the run's last output (it finished) unless --overwrite, and with every output replaceable.
+    With --overwrite a finished run is set aside whole first, its last output first, so that a
+    run killed half-way never leaves the old summary beside a new file."""
+    from oneshot.files import SETTING_ASIDE, set_aside
+
     with claim_folder(folder):
-        if (folder / outputs[-1]).exists() and not overwrite:
+        pending, finished = (folder / SETTING_ASIDE).exists(), (folder / outputs[-1]).exists()
+        if pending and not overwrite:
+            raise OneshotError(f"{folder / SETTING_ASIDE} holds a run an interrupted "
+                               "--overwrite was setting aside; pass --overwrite to finish")
+        if finished and not overwrite:
             raise OneshotError(f"{folder / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:
             check_replaceable(folder / name)
+        if pending or finished:
+            replaced = set_aside(folder, [outputs[-1], *outputs[:-1]])
+            print(f"{folder}: the run replaced is set aside in {replaced}")
         yield
 
 

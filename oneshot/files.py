@@ -6,7 +6,9 @@ rename within one directory is atomic, so a reader sees either the old file
 or the new one.  A destination that exists and is not a regular file (a
 symlink, a device, a folder) is never replaced.  A folder that a run writes
 into is claimed first with :func:`claim_folder`, so a second run into it
-stops at once instead of mixing its results in.
+stops at once instead of mixing its results in; its lock file is never a
+link to another file.  A run that ``--overwrite`` replaces is first moved aside,
+whole, with :func:`set_aside`, never deleted.
 """
 
 import fcntl
@@ -15,7 +17,7 @@ import math
 import os
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -32,12 +34,16 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path; on success it replaces ``path`` in one rename.
 
     The file gets the usual mode for the umask (0644 under 0022), as a
-    plain ``open`` would give it.
+    plain ``open`` would give it.  A write that fails (a full disk) leaves
+    ``path`` as it was and raises an ``OSError`` that names ``path``.
     """
     path = Path(path)
     check_replaceable(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as error:
+        raise _naming(error, path, None) from None
     os.close(fd)
     try:
         yield Path(tmp)
@@ -47,9 +53,20 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         check_replaceable(path)  # nothing may have taken its place while we wrote
         os.replace(tmp, path)
         _fsync_folder(path.parent)
+    except OSError as error:
+        raise _naming(error, path, tmp) from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _naming(error: OSError, path: Path, tmp: str | None) -> OSError:
+    """``error`` about writing ``path``: a failed write or fsync names no file, and the
+    temporary file's name would mean nothing to the reader.  An error of a message alone
+    (no errno) says what it means already."""
+    if error.filename not in (None, tmp) or error.errno is None:
+        return error
+    return OSError(error.errno, error.strerror or str(error), str(path))
 
 
 def _umask() -> int:
@@ -70,6 +87,22 @@ def check_replaceable(path: str | os.PathLike) -> None:
     if path.is_symlink() or (path.exists() and not path.is_file()):
         kind = "a symlink" if path.is_symlink() else "a folder" if path.is_dir() else "not a file"
         raise OneshotError(f"{path} is {kind}; refusing to replace it")
+
+
+def check_in_place(path: str | os.PathLike) -> None:
+    """A clear error unless ``path`` is a regular file with one name, which a command that
+    replaces a file by its own new version (``execute``) may rename over: a symlink would be
+    replaced by a file and its target left as it was, and a hard link parted from its other
+    names."""
+    path = Path(path)
+    status = path.lstat()
+    if stat.S_ISLNK(status.st_mode):
+        raise OneshotError(f"{path} is a symlink; refusing to replace it (name the file itself)")
+    if not stat.S_ISREG(status.st_mode):
+        raise OneshotError(f"{path} is not a file; refusing to replace it")
+    if status.st_nlink != 1:
+        raise OneshotError(f"{path} is a hard link ({status.st_nlink} names share it); refusing "
+                           "to replace it")
 
 
 def _fsync_folder(folder: Path) -> None:
@@ -136,9 +169,16 @@ def claim_folder(folder: str | os.PathLike) -> Iterator[Path]:
             descriptor = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
         except OSError as error:
             raise OneshotError(f"{lock} cannot be a lock file ({error.strerror})") from None
-        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+        status = os.fstat(descriptor)
+        if status.st_nlink == 0:  # the run before us removed it after our open: open anew
             os.close(descriptor)
-            raise OneshotError(f"{lock} is not a regular file; remove it")
+            continue
+        # nor into a hard link: the pid would replace the content of the file's other names
+        if not stat.S_ISREG(status.st_mode) or status.st_nlink != 1:
+            os.close(descriptor)
+            what = ("not a regular file" if not stat.S_ISREG(status.st_mode)
+                    else f"a hard link of another file ({status.st_nlink} names)")
+            raise OneshotError(f"{lock} is {what}; remove it")
         try:
             fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -151,8 +191,11 @@ def claim_folder(folder: str | os.PathLike) -> Iterator[Path]:
             break
         os.close(descriptor)
     try:
-        os.ftruncate(descriptor, 0)
-        os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
+        try:
+            os.ftruncate(descriptor, 0)
+            os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
+        except OSError as error:  # a full disk
+            raise OSError(error.errno, error.strerror, str(lock)) from None
         yield folder
     finally:
         lock.unlink(missing_ok=True)  # while still locked, so no one else's file goes
@@ -164,3 +207,44 @@ def _same_file(descriptor: int, path: Path) -> bool:
         return os.stat(path).st_ino == os.fstat(descriptor).st_ino
     except FileNotFoundError:
         return False
+
+
+SETTING_ASIDE = ".replacing"
+"""The hidden folder :func:`set_aside` fills, then renames ``.replaced-N`` once it holds all."""
+
+
+def set_aside(folder: str | os.PathLike, names: Sequence[str]) -> Path | None:
+    """Move these files and folders of ``folder`` (paths relative to it) into a new hidden
+    folder ``folder/.replaced-N``, as a whole, and return it (None when none of them exists).
+
+    Nothing is deleted: what ``--overwrite`` replaces stays there until its
+    owner removes it.  The entries are moved, in the order given, into
+    ``.replacing``, which becomes ``.replaced-N`` in one rename once it holds
+    them all; a set-aside killed half-way leaves ``.replacing`` behind, and the
+    next call moves the rest into it and finishes.
+    """
+    folder = Path(folder)
+    pending = folder / SETTING_ASIDE
+    present = [name for name in dict.fromkeys(names) if os.path.lexists(folder / name)]
+    if not present and not os.path.lexists(pending):
+        return None
+    if pending.is_symlink() or (pending.exists() and not pending.is_dir()):
+        raise OneshotError(f"{pending} is not a folder; move it away")
+    pending.mkdir(exist_ok=True)
+    touched = {folder, pending}
+    for name in present:
+        source, target = folder / name, pending / name
+        if os.path.lexists(target):
+            raise OneshotError(f"{source} and {target} both exist; move one of them away")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(source, target)
+        touched |= {source.parent, target.parent}
+    for parent in touched:  # every rename on disk before the new run writes anything
+        _fsync_folder(parent)
+    number = 1
+    while os.path.lexists(folder / f".replaced-{number}"):
+        number += 1
+    done = folder / f".replaced-{number}"
+    os.rename(pending, done)
+    _fsync_folder(folder)
+    return done
