@@ -263,17 +263,30 @@ def die_with_parent() -> None:
 # --- a Ray cluster ------------------------------------------------------------------------
 
 
+HEAD_SILENCE = 10.0
+"""Seconds the Ray head may leave unanswered before a sweep on it stops (Ray's own driver
+waits 60 s, then exits with C++ log lines and no cleanup)."""
+
+
 class RayExecutor:
     """The units as Ray tasks of one CPU each, on the cluster at ``address`` or a local one.
 
-    Without an address, Ray starts a cluster on this machine's cores and stops
-    it at the end.  The dashboard and Ray's usage reporting are off.  Ray
-    retries a task whose worker died; a task that raised is not retried.
+    Without an address, Ray starts an instance of its own on this machine's
+    cores and stops it at the end, whatever cluster a ``ray start`` recorded
+    earlier.  The dashboard and Ray's usage reporting are off.  Ray retries a
+    task whose worker or node died; a task that raised is not retried.  A head
+    that stops answering for :data:`HEAD_SILENCE` seconds ends the sweep with
+    one error: the units written so far stay, and the same command on a new
+    head resumes.
     """
 
     def __init__(self, address: str | None = None) -> None:
         self.address = address
         self.slots = 0
+        self._head = ""
+        """The head's GCS as HOST:PORT, which the driver checks while units run."""
+        self._silent_since: float | None = None
+        self._restore_stderr: Callable[[], None] = lambda: None
 
     def start(self) -> None:
         os.environ["RAY_USAGE_STATS_ENABLED"] = "0"  # read by ray when it starts
@@ -281,15 +294,31 @@ class RayExecutor:
             _check_reachable(self.address)
         import ray
 
+        self._restore_stderr = _native_stderr_to_null()
+        try:
+            self._connect(ray)
+        except BaseException:
+            self.stop()
+            raise
+
+    def _connect(self, ray) -> None:
         try:
             if self.address:
-                ray.init(address=self.address, logging_level="warning", log_to_driver=False)
+                context = ray.init(address=self.address, logging_level="warning",
+                                   log_to_driver=False)
             else:
-                ray.init(num_cpus=cores(), include_dashboard=False, logging_level="warning",
-                         log_to_driver=False)
+                # "local", not None: None would join the cluster that the last `ray start`
+                # recorded in Ray's temp folder (or RAY_ADDRESS), even a stopped one
+                context = ray.init(address="local", num_cpus=cores(), include_dashboard=False,
+                                   logging_level="warning", log_to_driver=False)
+        except ray.exceptions.AuthenticationError:
+            raise OneshotError(
+                f"the Ray cluster at {self.address} wants its token: copy the head's "
+                "~/.ray/auth_token to ~/.ray/auth_token here") from None
         except (ConnectionError, RuntimeError, ValueError) as error:
             where = f"at {self.address}" if self.address else "on this machine"
             raise OneshotError(f"cannot start Ray {where}: {describe(error)}") from None
+        self._head = context.address_info["gcs_address"]
         self.slots = int(ray.cluster_resources().get("CPU", 0))
         if not self.slots:
             raise OneshotError("the Ray cluster has no CPUs to run units on")
@@ -299,7 +328,10 @@ class RayExecutor:
     def stop(self) -> None:
         import ray
 
-        ray.shutdown()
+        try:
+            ray.shutdown()  # a few seconds when the head is gone, then it returns
+        finally:
+            self._restore_stderr()
 
     def run(self, units: list[Unit], concurrency: int, progress: bool
             ) -> Iterator[tuple[Unit, Outcome]]:
@@ -314,28 +346,95 @@ class RayExecutor:
                     unit = queue.popleft()
                     running[self._execute.remote(unit.task, unit.settings, unit.inputs(), 1,
                                                  False)] = unit
-                (ref,), _ = ray.wait(list(running), num_returns=1)
+                # Ray waits for a lost head for a minute, then ends the process itself:
+                # the head is asked after in between, while no unit finishes
+                ready, _ = ray.wait(list(running), num_returns=1, timeout=2)
+                if not ready:
+                    self._check_head(patient=False)
+                    continue
+                ref = ready[0]
                 unit = running.pop(ref)
                 try:
                     outcome: Outcome = ray.get(ref)
                 except ray.exceptions.RayTaskError as error:  # the task's own error
                     outcome = describe(error.cause or error)
                 except ray.exceptions.RayError as error:  # its worker or node died, each try
+                    self._check_head(patient=True)  # or the head did: then no unit failed
                     outcome = f"{describe(error)} (after {ATTEMPTS} attempts)"
                 yield unit, outcome
         finally:
-            for ref in running:  # Ctrl-C or an error: nothing may go on running for no one
-                ray.cancel(ref, force=True)
+            if self._head_answers():  # Ctrl-C or an error: nothing may go on running for no one
+                for ref in running:
+                    ray.cancel(ref, force=True)
+
+    def _check_head(self, patient: bool) -> None:
+        """Raise once the head has left HEAD_SILENCE seconds unanswered; ``patient`` waits
+        until it answers or that time is up."""
+        while not self._head_answers():
+            self._silent_since = self._silent_since or time.monotonic()
+            if time.monotonic() - self._silent_since > HEAD_SILENCE:
+                where = self.address or f"{self._head} (Ray's local instance)"
+                raise OneshotError(
+                    f"the Ray head at {where} stopped answering; the finished units are "
+                    "written: start a new head and run the same command to resume")
+            if not patient:
+                return
+            time.sleep(1)
+        self._silent_since = None
+
+    def _head_answers(self) -> bool:
+        try:
+            socket.create_connection(_host_port(self._head), timeout=2).close()
+        except OSError:
+            return False
+        return True
+
+
+def _native_stderr_to_null() -> Callable[[], None]:
+    """Send what C++ code writes to file descriptor 2 to /dev/null, Python's sys.stderr staying
+    where it was; return the function that undoes it.
+
+    Ray's core in the driver writes its error lines there, two or three when a head or a node
+    dies, between oneshot's own lines; Ray keeps them in its log folder as well
+    (``python-core-driver-*.log``).  Only a plain process's stderr is redirected: in Jupyter or
+    under pytest's capture, sys.stderr is not descriptor 2."""
+    if sys.stderr is not sys.__stderr__ or sys.stderr is None:
+        return lambda: None
+    python = sys.stderr
+    python.flush()
+    # left open: loggers made meanwhile (Ray's) keep writing to this copy of the stderr
+    sys.stderr = os.fdopen(os.dup(2), "w", buffering=1,
+                           encoding=python.encoding, errors=python.errors)
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 2)
+    os.close(null)
+
+    def restore() -> None:
+        sys.stderr.flush()
+        os.dup2(sys.stderr.fileno(), 2)
+        sys.stderr = python
+
+    return restore
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """``HOST:PORT`` or ``[IPV6]:PORT`` as a host and a port number."""
+    host, _, port = address.rpartition(":")
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    elif ":" in host:  # which colon ends the host cannot be told
+        raise OneshotError(f"--address {address!r}: an IPv6 host goes in brackets, "
+                           "e.g. [fd00::5]:6379")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise OneshotError(f"--address {address!r} is not HOST:PORT, e.g. 10.0.0.5:6379")
+    return host, int(port)
 
 
 def _check_reachable(address: str) -> None:
     """A clear error at once for an address no Ray head answers at (Ray itself retries for
     minutes, printing warnings)."""
-    host, _, port = address.rpartition(":")
-    if not host or not port.isdigit():
-        raise OneshotError(f"--address {address!r} is not HOST:PORT, e.g. 10.0.0.5:6379")
     try:
-        socket.create_connection((host, int(port)), timeout=5).close()
+        socket.create_connection(_host_port(address), timeout=5).close()
     except OSError as error:
         raise OneshotError(f"no Ray head answers at {address} "
                            f"({error.strerror or describe(error)})") from None
