@@ -169,8 +169,10 @@ def recipe() -> dict[str, str]:
                 .replace("--port 6379", f"--port {port}") for command in commands]
     steps = {"token": "ray get-auth-token", "head": "ray start --head",
              "node": "ray start --address", "study": "python -m oneshot study --executor ray"}
-    found = {step: next(command for command in commands if command.startswith(prefix))
-             for step, prefix in steps.items()}
+    found = {}
+    for step, prefix in steps.items():
+        found[step] = next((command for command in commands if command.startswith(prefix)), "")
+        assert found[step], f"the README's cluster recipe has no {prefix!r} command"
     assert commands.index(found["token"]) < commands.index(found["head"]), \
         "the README makes the token after starting the head"
     study = shlex.split(found["study"])
