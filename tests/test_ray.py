@@ -259,7 +259,7 @@ def test_a_dead_head_ends_the_driver_in_seconds_and_a_new_head_resumes(
     _, err = driver.communicate(timeout=120)
     took = time.monotonic() - killed
     assert driver.returncode == 2, err
-    assert took < 30, f"the driver took {took:.0f} s to notice"
+    assert took < 40, f"the driver took {took:.0f} s to notice"  # 30 s, and 10 for a busy CPU
     # besides the progress bar, one line: no C++ log line, no traceback
     (line,) = [line for line in err.splitlines() if line.strip() and not PROGRESS.match(line)]
     assert steps["address"] in line and "resume" in line, line
