@@ -346,8 +346,8 @@ class RayExecutor:
                     unit = queue.popleft()
                     running[self._execute.remote(unit.task, unit.settings, unit.inputs(), 1,
                                                  False)] = unit
-                # Ray waits for a lost head for a minute, then ends the process itself:
-                # the head is asked after in between, while no unit finishes
+                # Ray's driver waits a minute for a lost head, then ends the process itself
+                # (exit 1, no cleanup): while no unit finishes, ask whether the head answers
                 ready, _ = ray.wait(list(running), num_returns=1, timeout=2)
                 if not ready:
                     self._check_head(patient=False)
