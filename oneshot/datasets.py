@@ -20,6 +20,8 @@ import errno
 import json
 import os
 import posixpath
+import re
+import resource
 import shutil
 import stat
 import tempfile
@@ -63,9 +65,11 @@ def check_new_folder(folder: Path) -> None:
 def export_minari(demos: list[Demonstration], folder: str | Path) -> Path:
     """Write ``demos`` (one environment) as a Minari dataset in ``folder``, atomically.
 
-    The dataset is built beside ``folder`` and renamed into place, so an
-    interrupted export leaves nothing; an existing ``folder`` is never replaced.
-    Returns the folder.
+    The dataset is built beside ``folder``, flushed to disk and renamed into
+    place, so an interrupted export leaves nothing; an existing ``folder`` is
+    never replaced.  A disk without room for it is found before anything is
+    written; any failure to write is one :class:`~oneshot.errors.OneshotError`
+    naming the folder.  Returns the folder.
     """
     folder = Path(folder)
     if not demos:
@@ -73,12 +77,22 @@ def export_minari(demos: list[Demonstration], folder: str | Path) -> Path:
     env_id = demos[0].env_id
     if other := next((d.env_id for d in demos if d.env_id != env_id), None):
         raise OneshotError(f"demonstrations of {env_id} and {other} cannot share a dataset")
+    description = json.dumps([demo.provenance for demo in demos], sort_keys=True)
+    if len(description) > MAX_METADATA_BYTES - 64 * 1024:  # the rest is Minari's own fields
+        raise OneshotError(f"the provenance of {len(demos)} demonstrations takes "
+                           f"{len(description):,} bytes, more than a dataset's metadata may hold")
     check_new_folder(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
     minari, EpisodeBuffer = _minari()
     horizon = env_spaces(env_id).max_episode_steps
     buffers = [_episode_buffer(EpisodeBuffer, k, demo, horizon) for k, demo in enumerate(demos)]
-    scratch = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.", suffix=".tmp"))
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        _check_room(folder, demos, len(description))
+        scratch = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.",
+                                        suffix=".tmp"))
+    except OSError as error:
+        raise OneshotError(f"cannot write the Minari dataset {folder}: "
+                           f"{_reason(error)}") from None
     previous_root = os.environ.get("MINARI_DATASETS_PATH")
     os.environ["MINARI_DATASETS_PATH"] = str(scratch)
     try:
@@ -86,9 +100,19 @@ def export_minari(demos: list[Demonstration], folder: str | Path) -> Path:
             warnings.simplefilter("ignore")
             minari.create_dataset_from_buffers(
                 dataset_id(env_id), buffers, env=env_id, algorithm_name="TRPO expert (oneshot)",
-                description=json.dumps([demo.provenance for demo in demos], sort_keys=True),
-                data_format="hdf5")
-        os.replace(scratch / dataset_id(env_id), folder)
+                description=description, data_format="hdf5")
+        written = scratch / dataset_id(env_id)
+        for path in sorted(written.rglob("*"), reverse=True):  # files, then their folders
+            _fsync(path)
+        _fsync(written)
+        check_new_folder(folder)  # nothing may have taken its place while Minari wrote
+        os.rename(written, folder)
+        _fsync(folder.parent)
+    except (OSError, RuntimeError) as error:  # h5py reports a failed write as either
+        if not isinstance(error, OSError) and _errno(error) is None:
+            raise  # a RuntimeError that is not the machine's is a bug
+        raise OneshotError(f"cannot write the Minari dataset {folder}: "
+                           f"{_reason(error)}") from None
     finally:
         if previous_root is None:
             os.environ.pop("MINARI_DATASETS_PATH", None)
@@ -96,6 +120,53 @@ def export_minari(demos: list[Demonstration], folder: str | Path) -> Path:
             os.environ["MINARI_DATASETS_PATH"] = previous_root
         shutil.rmtree(scratch, ignore_errors=True)
     return folder
+
+
+def _check_room(folder: Path, demos: list[Demonstration], description_bytes: int) -> None:
+    """A clear error unless ``folder``'s disk has room for the dataset of ``demos``.
+
+    HDF5 does not fail cleanly on a disk that fills while it writes: h5py prints
+    HDF5's error stack, cut lines and all, and can crash the process.  So the room
+    is checked first, on the disk and under the process's file size limit, at
+    twice the arrays' bytes (Minari's chunks, the last observation it adds) plus
+    the metadata and a margin for HDF5's own headers.
+    """
+    arrays = sum(d.observations.nbytes * 2 + d.actions.nbytes + d.rewards.nbytes + 2 * len(d)
+                 for d in demos)
+    needed = 2 * arrays + description_bytes + 256 * 1024
+    free = shutil.disk_usage(folder.parent).free
+    if free < needed:
+        raise OneshotError(f"cannot write the Minari dataset {folder}: its disk has {free:,} "
+                           f"bytes free and the dataset needs about {needed:,}")
+    largest = resource.getrlimit(resource.RLIMIT_FSIZE)[0]  # ulimit -f fails a write alike
+    if largest != resource.RLIM_INFINITY and largest < needed:
+        raise OneshotError(f"cannot write the Minari dataset {folder}: this process may write "
+                           f"files of at most {largest:,} bytes (ulimit -f) and the dataset "
+                           f"needs about {needed:,}")
+
+
+def _errno(error: BaseException) -> int | None:
+    """The system error behind ``error``: its errno, or the one in HDF5's error text."""
+    if isinstance(error, OSError) and error.errno:
+        return error.errno
+    found = re.search(r"errno = (\d+)", str(error))
+    return int(found.group(1)) if found else None
+
+
+def _reason(error: BaseException) -> str:
+    """``error`` as the end of one sentence: HDF5's text spans lines and cuts a date in two."""
+    number = _errno(error)
+    if number is not None:
+        return os.strerror(number)
+    return (str(error).strip().splitlines() or [type(error).__name__])[0]
+
+
+def _fsync(path: Path) -> None:
+    descriptor = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
 
 
 def _episode_buffer(EpisodeBuffer, index: int, demo: Demonstration, horizon: int):

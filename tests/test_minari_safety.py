@@ -11,6 +11,7 @@ create must not appear.
 import json
 import os
 import resource
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -241,3 +242,58 @@ def test_a_fifo_for_the_data_file_is_refused_without_waiting(tmp_path, dataset):
 def test_a_valid_export_still_loads_through_the_command_line(capsys, tmp_path, dataset):
     assert cli.main(["imitate", "--env", ENV, "--demo", f"minari:{dataset}", "--seed", "0",
                      "--out", str(tmp_path / "out"), *BUDGET["imitate"]]) == 0
+
+
+# --- writing: a disk without room is one sentence naming the folder ----------------
+
+
+def test_a_disk_without_room_is_found_before_the_export_writes(capsys, tmp_path, monkeypatch):
+    import shutil
+
+    usage = shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage._replace(free=1000))
+    folder = tmp_path / "exported"
+    fails(capsys, "demo", "--env", ENV, "--seed", "0", "--export-minari", str(folder),
+          words=f"cannot write the Minari dataset {folder}: its disk has 1,000 bytes free")
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_a_file_size_limit_is_found_before_hdf5_meets_it(tmp_path):
+    # ulimit -f fails HDF5's writes as a full disk does; h5py then crashed the process
+    def limit() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past it fails, not kills
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4000, 4000))
+
+    folder = tmp_path / "exported"
+    result = subprocess.run([sys.executable, "-m", "oneshot", "demo", "--env", ENV, "--seed",
+                             "0", "--export-minari", str(folder)],
+                            capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    refused(result, f"cannot write the Minari dataset {folder}: this process may write files "
+                    "of at most 4,000 bytes")
+    assert sorted(tmp_path.iterdir()) == []
+
+
+HDF5_FULL_DISK = (  # h5py's text for a full disk: HDF5's error stack, a date with a line break
+    "Can't decrement id ref count (file write failed: time = Sun Dec 20 16:48:38 2026\n"
+    ", filename = 'main_data.hdf5', file descriptor = 3, errno = 28, error message = "
+    "'No space left on device', buf = 0x557012f5dfb8, total write size = 8016)")
+
+
+@pytest.mark.parametrize("error", [RuntimeError(HDF5_FULL_DISK), OSError(28, HDF5_FULL_DISK)],
+                         ids=["RuntimeError", "OSError"])
+def test_a_write_that_fails_is_one_whole_sentence_naming_the_folder(capsys, tmp_path,
+                                                                   monkeypatch, error):
+    import minari
+
+    def fill_the_disk(name, *args, **kwargs):
+        data = Path(os.environ["MINARI_DATASETS_PATH"]) / name / "data"
+        data.mkdir(parents=True)
+        (data / "main_data.hdf5").write_bytes(b"half a file")
+        raise error
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", fill_the_disk)
+    folder = tmp_path / "exported"
+    line = fails(capsys, "demo", "--env", ENV, "--seed", "0", "--export-minari", str(folder),
+                 words=f"cannot write the Minari dataset {folder}: ")
+    assert line.endswith(f"{folder}: No space left on device"), line
+    assert sorted(tmp_path.iterdir()) == []  # neither the folder nor the scratch is left
