@@ -38,6 +38,13 @@ from oneshot.errors import OneshotError
 
 PREFIX = "minari:"
 """How a command line names a dataset folder where it would take a ``.npz`` file."""
+MAX_METADATA_BYTES = 1 << 20
+"""The largest ``metadata.json`` read: Minari's own fields take a kilobyte, and the
+description of an export holds each demonstration's provenance, under a kilobyte each."""
+MAX_EPISODES = 100_000
+"""Episodes in one dataset: the groups looked up in its HDF5 file are bounded too."""
+MAX_ARRAY_BYTES = 1 << 30
+"""The arrays of all episodes together, as declared in the HDF5 file, before any is read."""
 
 
 def _minari():
@@ -228,13 +235,6 @@ def load_minari(folder: str | Path, env_id: str) -> list[Demonstration]:
     return demos
 
 
-MAX_METADATA_BYTES = 1 << 20
-"""The largest ``metadata.json`` read: Minari's own fields take under a kilobyte, and the
-description of an export holds each demonstration's provenance, a few kilobytes each."""
-MAX_EPISODES = 100_000
-"""Episodes in one dataset; Minari's largest published datasets hold a few thousand."""
-MAX_ARRAY_BYTES = 1 << 30
-"""The arrays of all episodes together, as declared in the HDF5 file, before any is read."""
 _EPISODE_KEYS = ("observations", "actions", "rewards", "terminations", "truncations")
 # HDF5 loads a filter it does not know from a plugin folder when a dataset is read; a dataset
 # may use only those compiled into HDF5 and h5py (deflate, shuffle, fletcher32, lzf).
@@ -425,7 +425,8 @@ def _episode_arrays(group, spaces: EnvSpaces) -> list:
     """The episode's observations, actions and rewards as HDF5 datasets, none of them read.
 
     Each must have the type and the shape ``spaces`` give it, its length within the
-    horizon, its data in this file and no filter HDF5 would load as a plugin.
+    horizon, its data in this file, in chunks no larger than the data, and no
+    filter HDF5 would load as a plugin.
     """
     import h5py
 
@@ -449,6 +450,12 @@ def _episode_arrays(group, spaces: EnvSpaces) -> list:
         if dataset.dtype.kind not in kinds or dataset.dtype.itemsize > 8:
             raise OneshotError(f"{_name(dataset)} holds {dataset.dtype}, not "
                                f"{_KIND_NAMES[kinds]}")
+        # HDF5 decompresses a whole chunk to read any of it, and a chunk may be declared
+        # far larger than the dataset it holds
+        chunk = int(np.prod(dataset.chunks or ())) * dataset.dtype.itemsize
+        if dataset.chunks and chunk > max(dataset.size * dataset.dtype.itemsize, 1 << 20):
+            raise OneshotError(f"{_name(dataset)} is stored in chunks of {dataset.chunks}, "
+                               "larger than the data itself")
         if dataset.is_virtual or dataset.external:
             raise OneshotError(f"{_name(dataset)} keeps its data outside data/main_data.hdf5")
         plist = dataset.id.get_create_plist()

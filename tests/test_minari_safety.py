@@ -107,10 +107,8 @@ CRAFTED_SPECS = {
     "a wrapper planted in the dataset": lambda marker, module: {
         "additional_wrappers": [{"name": "Evil", "entry_point": f"{module}:Wrapper",
                                  "kwargs": {}}]},
-    "the right environment in kwargs": lambda marker, module: {
-        "entry_point": "os:system",
-        "kwargs": {"id": ENV, "entry_point": "gymnasium.envs.classic_control.cartpole:CartPoleEnv",
-                   "command": f"touch {marker}"}},
+    "kwargs naming a module to import": lambda marker, module: {
+        "entry_point": "importlib:import_module", "kwargs": {"name": module}},
 }
 
 
@@ -171,17 +169,19 @@ def replace_array(folder: Path, name: str, **create) -> None:
         file["episode_0"].create_dataset(name, **create)
 
 
-@pytest.mark.parametrize(("name", "shape"), [("observations", (10**9, 4)),
-                                             ("rewards", (10**9,))])
+@pytest.mark.parametrize(("name", "shape", "words"), [
+    ("observations", (10**9, 4), "has shape (1000000000, 4), not (501, 4)"),
+    ("rewards", (10**9,), "has shape (1000000000,), not (T,) with T from 1 to 500"),
+])
 def test_an_array_of_huge_declared_shape_is_refused_before_it_is_read(tmp_path, dataset,
-                                                                        name, shape):
+                                                                        name, shape, words):
     # a billion rows, compressed chunks of the fill value: some kilobytes on disk, 16 GB
     # in memory; the reader runs with 4 GB of address space, so one that read it would fail
     replace_array(dataset, name, shape=shape, dtype=np.float32, chunks=True,
                   compression="gzip")
     assert (dataset / "data" / "main_data.hdf5").stat().st_size < 10**6
     result = run(tmp_path, "imitate", dataset, memory=4 << 30)
-    refused(result, "(1000000000")
+    refused(result, words)
 
 
 @pytest.mark.parametrize(
@@ -210,6 +210,15 @@ def test_non_finite_observations_are_refused(capsys, tmp_path, dataset, cartpole
     observations[7, 1] = value
     replace_array(dataset, "observations", data=observations)
     imitate_fails(capsys, tmp_path, dataset, "episode 0: observations contain NaN or infinite")
+
+
+def test_an_array_in_chunks_larger_than_itself_is_refused(capsys, tmp_path, dataset,
+                                                          cartpole_demo):
+    # 501 observations in one chunk of a million rows: 16 MB to decompress for 8 kB of data
+    observations = np.concatenate([cartpole_demo.observations, cartpole_demo.observations[-1:]])
+    replace_array(dataset, "observations", data=observations, chunks=(10**6, 4),
+                  maxshape=(None, 4), compression="gzip")
+    imitate_fails(capsys, tmp_path, dataset, "is stored in chunks of (1000000, 4)")
 
 
 def test_an_array_linked_from_another_file_is_refused(capsys, tmp_path, dataset, cartpole_demo):
