@@ -343,7 +343,9 @@ def _check_env_spec(value: object, env_id: str) -> None:
     registered = gym.envs.registration.registry[env_id.split(":")[-1]]
     for key in ("entry_point", "vector_entry_point"):
         mine = getattr(registered, key)
-        if spec.get(key) != (mine if isinstance(mine, str) else None):
+        mine = mine if isinstance(mine, str) else None  # a callable cannot be in a file
+        # a dataset recorded before gymnasium gave the environment a vector version has none
+        if spec.get(key) != mine and not (key == "vector_entry_point" and spec.get(key) is None):
             raise OneshotError(f"its env_spec's {key} {_quote(spec.get(key))} is not "
                                f"{env_id}'s, and a dataset never chooses the code that runs")
     if spec.get("additional_wrappers") not in (None, []):

@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 from oneshot import cli
-from oneshot.datasets import MAX_METADATA_BYTES, export_minari
+from oneshot.datasets import MAX_METADATA_BYTES, export_minari, load_minari
+from oneshot.errors import OneshotError
 from tests.test_failures import fails
 
 ENV = "CartPole-v1"
@@ -139,6 +140,29 @@ def test_a_crafted_entry_point_is_refused_even_with_the_spaces_recorded(tmp_path
                                  "kwargs": {"command": f"touch {marker}"}})
     refused(run(tmp_path, "gail", dataset), "entry_point 'os:system'")
     assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    ("spec", "words"),
+    [
+        ({"vector_entry_point": "os:system"}, "vector_entry_point 'os:system' is not"),
+        ({"id": ["CartPole-v1"]}, "its env_spec names no environment id"),
+        ({"id": "CartPole-v1\nPendulum-v1"}, "its env_spec names no environment id"),
+        ({"kwargs": "touch MARKER"}, "kwargs 'touch MARKER' are not an object"),
+    ],
+)
+def test_a_crafted_env_spec_beside_recorded_spaces_is_refused(dataset, spec, words):
+    edit_metadata(dataset, spec=spec)
+    with pytest.raises(OneshotError) as error:
+        load_minari(dataset, ENV)
+    assert words in str(error.value) and "\n" not in str(error.value)
+
+
+def test_a_spec_recorded_without_a_vector_entry_point_still_loads(dataset, cartpole_demo):
+    # as gymnasium recorded CartPole before it had a vector version
+    edit_metadata(dataset, spec={"vector_entry_point": None})
+    [demo] = load_minari(dataset, ENV)
+    np.testing.assert_array_equal(demo.observations, cartpole_demo.observations)
 
 
 def test_missing_spaces_are_refused_even_for_the_right_environment(capsys, tmp_path, dataset):
