@@ -135,11 +135,11 @@ def _check_room(folder: Path, demos: list[Demonstration], description_bytes: int
     HDF5 does not fail cleanly on a disk that fills while it writes: h5py prints
     HDF5's error stack, cut lines and all, and can crash the process.  So the room
     is checked first, on the disk and under the process's file size limit, at
-    twice the arrays' bytes (Minari's chunks, the last observation it adds) plus
+    twice the arrays' bytes (Minari's chunks may hold more than the data) plus
     the metadata and a margin for HDF5's own headers.
     """
-    arrays = sum(d.observations.nbytes * 2 + d.actions.nbytes + d.rewards.nbytes + 2 * len(d)
-                 for d in demos)
+    arrays = sum(d.observations.nbytes + d.actions.nbytes + d.rewards.nbytes + 2 * len(d)
+                 for d in demos)  # 2 * len: the terminations and truncations, a byte each
     needed = 2 * arrays + description_bytes + 256 * 1024
     free = shutil.disk_usage(folder.parent).free
     if free < needed:
