@@ -5,27 +5,36 @@ A checkpoint is a plain dictionary of strings, numbers and tensors written by
 refuses anything but those types.  It records which method made it (its
 ``kind``), the environment, the method's settings, the network weights as a
 ``state_dict`` with their SHA-256, and a provenance record (the command, the
-date, the cost).  :func:`read_checkpoint` checks all of that before a network
-is rebuilt, and :func:`load_weights` checks every weight against the network.
+date, the cost).  :func:`read_checkpoint` checks all of that, and the size of
+the file, before anything is unpickled; :func:`build_checked` checks every
+weight against the network before the network is built.
 """
 
 import hashlib
 import pickle
+import re
 import zipfile
+from collections.abc import Callable
 from datetime import UTC, datetime
+from itertools import pairwise
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import torch
 
 from oneshot.errors import OneshotError
 from oneshot.files import atomic_path
+from oneshot.inputs import check_plain, open_archive, open_regular
 
 FORMAT = "oneshot-policy"
 VERSION = 2
 """Version 2 added ``weights_sha256``; version 1 files were migrated (their provenance says so)."""
 _KEYS = {"format", "version", "kind", "env_id", "config", "state_dict", "weights_sha256",
          "provenance"}
+MAX_BYTES = 2**27
+"""The largest checkpoint read, 128 MiB: a network of MAX_WEIGHTS float32 numbers and more;
+the shipped experts are 25 KB."""
+Module = TypeVar("Module", bound=torch.nn.Module)
 
 
 def weights_digest(state_dict: dict[str, torch.Tensor]) -> str:
@@ -66,15 +75,23 @@ def read_checkpoint(
     weights' SHA-256 is the one recorded, so a corrupted byte is caught.
     """
     path = Path(path)
-    if path.is_dir():
-        raise OneshotError(f"checkpoint {path} is a folder, not a file")
-    if not path.is_file():
-        raise OneshotError(f"checkpoint {path} does not exist")
-    try:
-        record = torch.load(path, weights_only=True, map_location="cpu")
-    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError, ValueError, KeyError,
-            TypeError, AttributeError, IndexError, zipfile.BadZipFile) as error:
-        raise OneshotError(f"{path}: not a readable checkpoint ({_first_line(error)})") from None
+    with open_regular(path, "checkpoint", MAX_BYTES) as file:
+        try:
+            with open_archive(file, path, "checkpoint") as archive:
+                unpacked = sum(info.file_size for info in archive.infolist())
+            if unpacked > MAX_BYTES:  # torch would allocate each record's declared size
+                raise OneshotError(f"{path}: the checkpoint unpacks to {unpacked} bytes, more "
+                                   f"than the {MAX_BYTES} a checkpoint may hold")
+            file.seek(0)
+            record = torch.load(file, weights_only=True, map_location="cpu")
+        except OneshotError:
+            raise
+        except pickle.UnpicklingError as error:
+            raise OneshotError(f"{path}: {_refusal(error)}") from None
+        except (RuntimeError, EOFError, OSError, ValueError, KeyError, TypeError,
+                AttributeError, IndexError, zipfile.BadZipFile) as error:
+            raise OneshotError(f"{path}: not a readable checkpoint ({_first_line(error)})"
+                               ) from None
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         raise OneshotError(f"{path}: not a oneshot policy checkpoint")
     if missing := sorted(_KEYS - set(record)):
@@ -91,9 +108,13 @@ def read_checkpoint(
     if env_id is not None and record["env_id"] != env_id:
         raise OneshotError(f"{path}: checkpoint is for {record['env_id']}, not {env_id}")
     for name in ("config", "provenance"):
-        if not isinstance(record[name], dict) or not _plain(record[name]):
+        if not isinstance(record[name], dict):
             raise OneshotError(f"{path}: {name} must be a dictionary of plain values "
                                "(strings, numbers, lists, dictionaries under string keys)")
+        try:
+            check_plain(record[name], name)
+        except OneshotError as error:
+            raise OneshotError(f"{path}: {error}") from None
     _check_weights(record["state_dict"], path)
     if weights_digest(record["state_dict"]) != record["weights_sha256"]:
         raise OneshotError(f"{path}: the weights do not match their recorded SHA-256 "
@@ -101,15 +122,16 @@ def read_checkpoint(
     return record
 
 
-def _plain(value: Any) -> bool:
-    """Whether ``value`` is what JSON can hold: settings and provenance are printed and saved."""
-    if value is None or isinstance(value, bool | int | float | str):
-        return True
-    if isinstance(value, list | tuple):
-        return all(_plain(item) for item in value)
-    if isinstance(value, dict):
-        return all(isinstance(key, str) and _plain(item) for key, item in value.items())
-    return False
+def _refusal(error: pickle.UnpicklingError) -> str:
+    """Why ``torch.load(weights_only=True)`` refused a file, without its advice to load it
+    with ``weights_only=False``, which would run whatever the file asks for."""
+    text = str(error)
+    if wanted := re.search(r"GLOBAL ([\w.]+)", text):
+        return (f"refused: the file asks for the global {wanted.group(1)}, and a checkpoint "
+                "holds only tensors, numbers and strings (loading it could run code)")
+    reasons = [part.strip() for part in text.split("\n\n")[1:]
+               if part.strip() and "weights_only" not in part and "documentation" not in part]
+    return f"not a readable checkpoint ({reasons[0].splitlines()[0] if reasons else text})"
 
 
 def _check_weights(state: Any, path: Path) -> None:
@@ -118,6 +140,12 @@ def _check_weights(state: Any, path: Path) -> None:
     for name, tensor in state.items():
         if not isinstance(name, str) or not isinstance(tensor, torch.Tensor):
             raise OneshotError(f"{path}: state_dict is not a dictionary of tensors under names")
+    # counted before any is read: a tensor may be a view declaring far more numbers than its
+    # file holds (stride 0), and checking or hashing it would allocate them all
+    if (numbers := sum(tensor.numel() for tensor in state.values())) > MAX_WEIGHTS:
+        raise OneshotError(f"{path}: the weights hold {numbers} numbers, more than the "
+                           f"{MAX_WEIGHTS} a network may have")
+    for name, tensor in state.items():
         if tensor.layout != torch.strided or tensor.device.type != "cpu":
             raise OneshotError(f"{path}: weight {name!r} is not a dense tensor in memory")
         if not tensor.is_floating_point() or tensor.is_complex():
@@ -126,9 +154,17 @@ def _check_weights(state: Any, path: Path) -> None:
             raise OneshotError(f"{path}: weight {name!r} contains NaN or infinite values")
 
 
-def load_weights(module: torch.nn.Module, state: dict[str, torch.Tensor], path: str | Path) -> None:
-    """``module.load_state_dict(state)``, with any mismatch of name, shape or dtype one line."""
-    expected = module.state_dict()
+def build_checked(build: Callable[[], Module], state: dict[str, torch.Tensor],
+                  path: str | Path) -> Module:
+    """``build()`` with the weights ``state``, once their names, shapes and dtypes are its own.
+
+    They are compared with the module as built on PyTorch's meta device,
+    which holds shapes and allocates nothing: a checkpoint whose settings ask
+    for a network far larger than its weights is refused before the network
+    takes any memory.  Any mismatch is one line.
+    """
+    with torch.device("meta"):
+        expected = build().state_dict()
     if missing := sorted(set(expected) - set(state)):
         raise OneshotError(f"{path}: weight {missing[0]!r} is missing")
     if extra := sorted(set(state) - set(expected)):
@@ -140,20 +176,35 @@ def load_weights(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
         if state[name].dtype != tensor.dtype:
             raise OneshotError(f"{path}: weight {name!r} is {state[name].dtype}, "
                                f"expected {tensor.dtype}")
+    module = build()
     module.load_state_dict(state)
+    return module
 
 
 MAX_LAYER = 4096
 """Units in a hidden layer: far above the book's 32 and 64, far below a network that
 would not fit in memory, which a crafted setting could otherwise ask for."""
+MAX_LAYERS = 64
+"""Hidden layers in a network: the book's have 2."""
+MAX_WEIGHTS = 2**24
+"""Numbers in a network's weights (64 MiB of float32): two hidden layers of MAX_LAYER
+units and their inputs and outputs, thousands of times the book's networks."""
 
 
 def positive_sizes(sizes: Any, path: str | Path, name: str = "hidden") -> tuple[int, ...]:
-    """Layer sizes from a checkpoint's settings: a list of integers from 1 to MAX_LAYER."""
+    """Layer sizes from a checkpoint's settings: a list of at most MAX_LAYERS integers from
+    1 to MAX_LAYER, whose layers' weights between them are at most MAX_WEIGHTS."""
     if (not isinstance(sizes, list | tuple) or not sizes
             or not all(type(size) is int and 1 <= size <= MAX_LAYER for size in sizes)):
         raise OneshotError(f"{path}: {name} must be a list of integers from 1 to {MAX_LAYER}, "
                            f"got {sizes!r}")
+    if len(sizes) > MAX_LAYERS:
+        raise OneshotError(f"{path}: {name} has {len(sizes)} layers, more than {MAX_LAYERS}")
+    # the weights between hidden layers; those from the inputs and to the outputs are few,
+    # and the networks are compared with their weights before they are built (build_checked)
+    if (weights := sum(a * b for a, b in pairwise(sizes))) > MAX_WEIGHTS:
+        raise OneshotError(f"{path}: {name} {list(sizes)} asks for {weights} weights between "
+                           f"its layers, more than the {MAX_WEIGHTS} a network may have")
     return tuple(sizes)
 
 

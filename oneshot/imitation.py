@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from oneshot import paper
-from oneshot.checkpoints import load_weights, positive_sizes, read_checkpoint, save_checkpoint
+from oneshot.checkpoints import build_checked, positive_sizes, read_checkpoint, save_checkpoint
 from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces
 from oneshot.errors import OneshotError, check_setting_types
@@ -289,8 +289,7 @@ def load_policy(path: str | Path, env_id: str | None = None) -> GeneratorPolicy:
     record = read_checkpoint(path, "generator", env_id)
     hidden = positive_sizes(record["config"].get("hidden"), path)
     spaces = env_spaces(record["env_id"])
-    generator = Generator(spaces, hidden)
-    load_weights(generator, record["state_dict"], path)
+    generator = build_checked(lambda: Generator(spaces, hidden), record["state_dict"], path)
     if not (generator.state_std > 0).all():
         raise OneshotError(f"{path}: state_std must be positive, or G's inputs are NaN")
     return GeneratorPolicy(spaces, generator, record["provenance"])

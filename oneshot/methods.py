@@ -192,7 +192,7 @@ def load_policy(name: str, env_id: str, seed: int = 0) -> Policy:
     if name == "expert":
         return trpo.load_expert(shipped.expert_dir(env_id) / "expert.pt", env_id)
     path = Path(name)
-    if not path.is_file():
+    if not path.exists():  # a folder, a FIFO or a device exists: read_checkpoint says what it is
         raise OneshotError(f"policy {name!r} is neither 'random', 'expert' nor an existing file")
     kind = read_checkpoint(path, env_id=env_id)["kind"]
     if kind not in CHECKPOINT_LOADERS:

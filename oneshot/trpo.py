@@ -32,7 +32,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from oneshot.checkpoints import (
-    load_weights,
+    build_checked,
     positive_sizes,
     read_checkpoint,
     save_checkpoint,
@@ -558,9 +558,11 @@ def policy_from_checkpoint(record: dict, settings: dict, path: str | Path) -> Ac
     if config.env_id != record["env_id"]:
         raise OneshotError(f"{path}: settings are for {config.env_id}, not {record['env_id']}")
     spaces = env_spaces(config.env_id)
-    actor = Actor(spaces, config.hidden, config.init_log_std)
-    normalizer = ObservationNormalizer(spaces.obs_dim, config.normalize_observations)
-    load_weights(policy_modules(actor, normalizer), record["state_dict"], path)
+    modules = build_checked(lambda: policy_modules(
+        Actor(spaces, config.hidden, config.init_log_std),
+        ObservationNormalizer(spaces.obs_dim, config.normalize_observations)),
+        record["state_dict"], path)
+    actor, normalizer = modules["actor"], modules["normalizer"]
     if not ((normalizer.var >= 0).all() and normalizer.count > 0):
         raise OneshotError(f"{path}: the observation normaliser's statistics are impossible")
     return ActorPolicy(spaces, actor, normalizer, record["provenance"])
