@@ -14,6 +14,7 @@ anything uses them, and says in one sentence what is wrong.
 
 import hashlib
 import json
+import math
 import zipfile
 import zlib
 from collections.abc import Container, Iterator
@@ -28,10 +29,20 @@ import numpy as np
 from oneshot.envs import EnvSpaces, env_spaces, make_env
 from oneshot.errors import OneshotError
 from oneshot.files import atomic_path
+from oneshot.inputs import open_archive, open_regular, parse_json
 from oneshot.policies import Policy
 
 FORMAT_VERSION = 1
 _KEYS = {"format_version", "env_id", "seed", "observations", "actions", "rewards", "provenance"}
+_NPY_MAGIC = b"\x93NUMPY"
+
+MAX_BYTES = 2**24
+"""The largest demonstration file read, 16 MiB: ten times a 1,000-step episode of a
+348-dimensional Humanoid, and the shipped ones are under 70 KB."""
+MAX_ENV_ID = 256
+"""The longest environment id, in characters."""
+MAX_PROVENANCE = 2**20
+"""The longest provenance, in characters of JSON: the shipped ones hold under 1,000."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,55 +96,152 @@ class Demonstration:
 
     @classmethod
     def load(cls, path: str | Path, env_id: str | None = None) -> "Demonstration":
-        """Read and validate a demonstration; if ``env_id`` is given it must match."""
+        """Read and validate a demonstration; if ``env_id`` is given it must match.
+
+        Every array's shape and dtype is read from its header and checked
+        before its data is read, so a small file that declares a huge array
+        is refused before any memory is spent on it.
+        """
         path = Path(path)
-        if path.is_dir():
-            raise OneshotError(f"demonstration {path} is a folder, not a .npz file")
-        if not path.is_file():
-            raise OneshotError(f"demonstration file {path} does not exist")
-        try:
-            archive = np.load(path, allow_pickle=False)
-            if not isinstance(archive, np.lib.npyio.NpzFile):
+        with open_regular(path, "demonstration", MAX_BYTES) as file:
+            if file.read(len(_NPY_MAGIC)) == _NPY_MAGIC:
                 raise OneshotError(f"{path}: a single array, not a demonstration archive")
-            with archive:
-                keys = set(archive.files)
-                if missing := sorted(_KEYS - keys):
-                    raise OneshotError(f"{path}: not a demonstration, missing key {missing[0]!r}")
-                if extra := sorted(keys - _KEYS):
-                    raise OneshotError(f"{path}: unexpected key {extra[0]!r}")
-                arrays = {key: archive[key] for key in _KEYS}
-        except OneshotError:
-            raise
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:
-            raise OneshotError(f"{path}: unreadable demonstration file ({error})") from None
+            file.seek(0)
+            try:
+                with open_archive(file, path, "demonstration") as archive:
+                    return cls._from_archive(archive, path, env_id)
+            except OneshotError:
+                raise
+            except (OSError, ValueError, EOFError, RuntimeError, NotImplementedError,
+                    zipfile.BadZipFile, zlib.error) as error:
+                raise OneshotError(f"{path}: unreadable demonstration file ({error})") from None
+
+    @classmethod
+    def _from_archive(cls, archive: zipfile.ZipFile, path: Path, env_id: str | None
+                      ) -> "Demonstration":
+        members: dict[str, zipfile.ZipInfo] = {}
+        for info in archive.infolist():
+            key = info.filename.removesuffix(".npy")
+            if key in members:
+                raise OneshotError(f"{path}: key {key!r} is stored twice")
+            members[key] = info
+        if missing := sorted(_KEYS - set(members)):
+            raise OneshotError(f"{path}: not a demonstration, missing key {missing[0]!r}")
+        if extra := sorted(set(members) - _KEYS):
+            raise OneshotError(f"{path}: unexpected key {extra[0]!r}")
+        headers = {key: _header(archive, members[key]) for key in sorted(_KEYS)}
         for key in ("format_version", "env_id", "seed", "provenance"):
-            if arrays[key].shape != ():
+            if headers[key].shape != ():
                 raise OneshotError(f"{path}: {key!r} must be a single value")
         for key, kind in (("format_version", "i"), ("seed", "i"), ("env_id", "U"),
                           ("provenance", "U")):
-            if arrays[key].dtype.kind != kind:
+            if headers[key].dtype.kind != kind:
                 wanted = "an integer" if kind == "i" else "a string"
-                raise OneshotError(f"{path}: {key!r} must be {wanted}, got {arrays[key].dtype}")
-        if int(arrays["format_version"]) != FORMAT_VERSION:
-            raise OneshotError(f"{path}: format version {arrays['format_version']} is unknown")
-        stored_env = str(arrays["env_id"])
+                raise OneshotError(f"{path}: {key!r} must be {wanted}, got {headers[key].dtype}")
+        for key, most in (("env_id", MAX_ENV_ID), ("provenance", MAX_PROVENANCE)):
+            if (length := headers[key].dtype.itemsize // 4) > most:
+                raise OneshotError(f"{path}: {key!r} is {length} characters long, more than "
+                                   f"the {most} it may be")
+        scalars = {key: _data(archive, members[key], headers[key]) for key in
+                   ("format_version", "env_id", "seed", "provenance")}
+        if int(scalars["format_version"]) != FORMAT_VERSION:
+            raise OneshotError(f"{path}: format version {scalars['format_version']} is unknown")
+        stored_env = str(scalars["env_id"])
         if env_id is not None and stored_env != env_id:
             raise OneshotError(f"{path}: demonstration is for {stored_env}, not {env_id}")
         try:
-            provenance = json.loads(str(arrays["provenance"]))
-        except json.JSONDecodeError:
-            raise OneshotError(f"{path}: provenance is not valid JSON") from None
-        try:
+            _check_layout({key: (headers[key].dtype, headers[key].shape)
+                           for key in ("observations", "actions", "rewards")},
+                          env_spaces(stored_env), declared=True)
             return cls(
                 env_id=stored_env,
-                observations=arrays["observations"],
-                actions=arrays["actions"],
-                rewards=arrays["rewards"],
-                seed=int(arrays["seed"]),
-                provenance=provenance,
+                observations=_data(archive, members["observations"], headers["observations"]),
+                actions=_data(archive, members["actions"], headers["actions"]),
+                rewards=_data(archive, members["rewards"], headers["rewards"]),
+                seed=int(scalars["seed"]),
+                provenance=parse_json(str(scalars["provenance"]), "provenance"),
             )
         except OneshotError as error:
             raise OneshotError(f"{path}: {error}") from None
+
+
+@dataclass(frozen=True)
+class _Header:
+    """What a ``.npy`` member's header declares, and where its data starts."""
+
+    name: str
+    shape: tuple[int, ...]
+    fortran_order: bool
+    dtype: np.dtype
+    offset: int
+
+
+def _header(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> _Header:
+    """What the ``.npy`` member ``info`` declares; only its header is read (and, if the
+    member is compressed, decompressed)."""
+    with archive.open(info) as stream:
+        version = np.lib.format.read_magic(stream)
+        if version == (1, 0):
+            shape, fortran_order, dtype = np.lib.format.read_array_header_1_0(stream)
+        elif version == (2, 0):
+            shape, fortran_order, dtype = np.lib.format.read_array_header_2_0(stream)
+        else:
+            raise ValueError(f"{info.filename} is in .npy format {version}, not 1.0 or 2.0")
+        offset = stream.tell()
+    if dtype.hasobject:
+        raise ValueError(f"{info.filename} holds Python objects, which are never loaded")
+    return _Header(info.filename, shape, fortran_order, dtype, offset)
+
+
+def _data(archive: zipfile.ZipFile, info: zipfile.ZipInfo, header: _Header) -> np.ndarray:
+    """The array of a header already checked to be of bounded size: exactly the bytes it
+    declares, read to the member's end so that its checksum is verified."""
+    size = math.prod(header.shape) * header.dtype.itemsize
+    with archive.open(info) as stream:
+        stream.seek(header.offset)
+        data = stream.read(size)
+        if len(data) != size or stream.read(1):
+            raise ValueError(f"{header.name} does not hold the {size} bytes its header declares")
+    array = np.frombuffer(bytearray(data), dtype=header.dtype)
+    return array.reshape(header.shape, order="F" if header.fortran_order else "C")
+
+
+def _check_layout(layout: dict[str, tuple[np.dtype, tuple[int, ...]]], spaces: EnvSpaces,
+                  declared: bool = False) -> None:
+    """The dtype and shape of each of the three arrays, and the length within the horizon:
+    checked on the arrays, and before they are read, on what their headers declare
+    (``declared``)."""
+    (obs_dtype, obs_shape), (act_dtype, act_shape), (rew_dtype, rew_shape) = (
+        layout[name] for name in ("observations", "actions", "rewards"))
+    if obs_dtype != np.float32 or len(obs_shape) != 2 or obs_shape[1] != spaces.obs_dim:
+        raise OneshotError(
+            f"observations must be float32 of shape (T, {spaces.obs_dim}) for {spaces.env_id}, "
+            f"got {obs_dtype} {obs_shape}"
+        )
+    length = obs_shape[0]
+    if declared and length > spaces.max_episode_steps:
+        raise OneshotError(f"observations.npy declares {length} rows, more than "
+                           f"{spaces.max_episode_steps}, the horizon of {spaces.env_id}")
+    if not 1 <= length <= spaces.max_episode_steps:
+        raise OneshotError(
+            f"length {length} is outside 1..{spaces.max_episode_steps}, "
+            f"the horizon of {spaces.env_id}"
+        )
+    if spaces.discrete:
+        if act_dtype != np.int64 or act_shape != (length,):
+            raise OneshotError(
+                f"actions must be int64 of shape ({length},), got {act_dtype} {act_shape}"
+            )
+    else:
+        shape = (length, spaces.act_dim)
+        if act_dtype != np.float32 or act_shape != shape:
+            raise OneshotError(
+                f"actions must be float32 of shape {shape}, got {act_dtype} {act_shape}"
+            )
+    if rew_dtype != np.float64 or rew_shape != (length,):
+        raise OneshotError(
+            f"rewards must be float64 of shape ({length},), got {rew_dtype} {rew_shape}"
+        )
 
 
 def _validate(demo: Demonstration, spaces: EnvSpaces) -> None:
@@ -147,42 +255,29 @@ def _validate(demo: Demonstration, spaces: EnvSpaces) -> None:
     for name, array in arrays.items():
         if not isinstance(array, np.ndarray):
             raise OneshotError(f"{name} must be a numpy array, got {type(array).__name__}")
-    if obs.dtype != np.float32 or obs.ndim != 2 or obs.shape[1] != spaces.obs_dim:
-        raise OneshotError(
-            f"observations must be float32 of shape (T, {spaces.obs_dim}) for {spaces.env_id}, "
-            f"got {obs.dtype} {obs.shape}"
-        )
-    length = len(obs)
-    if not 1 <= length <= spaces.max_episode_steps:
-        raise OneshotError(
-            f"length {length} is outside 1..{spaces.max_episode_steps}, "
-            f"the horizon of {spaces.env_id}"
-        )
-    if spaces.discrete:
-        if act.dtype != np.int64 or act.shape != (length,):
-            raise OneshotError(
-                f"actions must be int64 of shape ({length},), got {act.dtype} {act.shape}"
-            )
-        if act.min() < 0 or act.max() >= spaces.act_dim:
-            raise OneshotError(f"actions must lie in 0..{spaces.act_dim - 1} for {spaces.env_id}")
-    else:
-        shape = (length, spaces.act_dim)
-        if act.dtype != np.float32 or act.shape != shape:
-            raise OneshotError(
-                f"actions must be float32 of shape {shape}, got {act.dtype} {act.shape}"
-            )
-    if rew.dtype != np.float64 or rew.shape != (length,):
-        raise OneshotError(
-            f"rewards must be float64 of shape ({length},), got {rew.dtype} {rew.shape}"
-        )
+    _check_layout({name: (array.dtype, array.shape) for name, array in arrays.items()}, spaces)
+    if spaces.discrete and (act.min() < 0 or act.max() >= spaces.act_dim):
+        raise OneshotError(f"actions must lie in 0..{spaces.act_dim - 1} for {spaces.env_id}")
     for name, array in arrays.items():
         if not np.all(np.isfinite(array)):
             raise OneshotError(f"{name} contain NaN or infinite values")
+    # The learners standardise the states by their mean and standard deviation in float32
+    # (oneshot.imitation.prepare); where the squares of a coordinate sum past float32's
+    # range, those overflow (the mean of 3e38s is infinite) and training learns from NaN.
+    squares = np.square(obs, dtype=np.float64).sum(axis=0)
+    if np.any(squares > _FLOAT32_MAX):
+        coordinate = int(np.argmax(squares))
+        raise OneshotError(f"observations are too large: the squares of coordinate {coordinate} "
+                           f"sum to {squares[coordinate]:.3g}, past float32's {_FLOAT32_MAX:.3g}, "
+                           "so their mean and spread cannot be computed")
     if not spaces.discrete:
         tolerance = 1e-6
         low, high = spaces.action_low - tolerance, spaces.action_high + tolerance
         if np.any(act < low) or np.any(act > high):
             raise OneshotError(f"actions lie outside the action bounds of {spaces.env_id}")
+
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def play_episode(
