@@ -127,8 +127,9 @@ def _refusal(error: pickle.UnpicklingError) -> str:
     with ``weights_only=False``, which would run whatever the file asks for."""
     text = str(error)
     if wanted := re.search(r"GLOBAL ([\w.]+)", text):
-        return (f"refused: the file asks for the global {wanted.group(1)}, and a checkpoint "
-                "holds only tensors, numbers and strings (loading it could run code)")
+        return (f"not a readable checkpoint: refused because it asks for the global "
+                f"{wanted.group(1)}, which could run code (a checkpoint holds only tensors, "
+                "numbers and strings)")
     reasons = [part.strip() for part in text.split("\n\n")[1:]
                if part.strip() and "weights_only" not in part and "documentation" not in part]
     return f"not a readable checkpoint ({reasons[0].splitlines()[0] if reasons else text})"
