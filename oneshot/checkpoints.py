@@ -31,8 +31,8 @@ VERSION = 2
 """Version 2 added ``weights_sha256``; version 1 files were migrated (their provenance says so)."""
 _KEYS = {"format", "version", "kind", "env_id", "config", "state_dict", "weights_sha256",
          "provenance"}
-MAX_BYTES = 2**27
-"""The largest checkpoint read, 128 MiB: a network of MAX_WEIGHTS float32 numbers and more;
+MAX_BYTES = 2**28
+"""The largest checkpoint read, 256 MiB: room for a network of MAX_WEIGHTS float32 numbers;
 the shipped experts are 25 KB."""
 Module = TypeVar("Module", bound=torch.nn.Module)
 
@@ -187,9 +187,9 @@ MAX_LAYER = 4096
 would not fit in memory, which a crafted setting could otherwise ask for."""
 MAX_LAYERS = 64
 """Hidden layers in a network: the book's have 2."""
-MAX_WEIGHTS = 2**24
-"""Numbers in a network's weights (64 MiB of float32): two hidden layers of MAX_LAYER
-units and their inputs and outputs, thousands of times the book's networks."""
+MAX_WEIGHTS = 2**25
+"""Numbers in a checkpoint's weights, 128 MiB of float32: three hidden layers of MAX_LAYER
+units, thousands of times the book's networks."""
 
 
 def positive_sizes(sizes: Any, path: str | Path, name: str = "hidden") -> tuple[int, ...]:

@@ -126,9 +126,9 @@ def test_a_network_far_larger_than_its_weights_is_refused_before_it_is_built(tmp
     words = "weight 'actor.net.0.weight' has shape (64, 4), expected"
     _, small = evaluate(expert_with(tmp_path, "small.pt", config={**config, "hidden": [8, 8]}),
                         words)
-    # 2 x 4096 is within every bound: 67 MB of weights, if the network were built to compare
+    # 3 x 4096 is within every bound: 134 MB of weights, if the network were built to compare
     _, large = evaluate(expert_with(tmp_path, "large.pt",
-                                    config={**config, "hidden": [4096, 4096]}), words)
+                                    config={**config, "hidden": [4096] * 3}), words)
     assert large - small < 32 * 2**20, f"{(large - small) / 2**20:.0f} MiB more"
 
 
@@ -156,8 +156,10 @@ def test_a_checkpoint_unpacking_past_its_bound_is_refused(tmp_path):
             target.writestr(info, source.read(info))
         padding = zipfile.ZipInfo(f"{source.infolist()[0].filename.split('/')[0]}/padding")
         padding.compress_type = zipfile.ZIP_DEFLATED
-        target.writestr(padding, bytes(2**27))  # 128 MiB of zeros in a fraction of one
-    assert padded.stat().st_size < 2**20
+        with target.open(padding, "w", force_zip64=True) as member:
+            for _ in range(2**28 // 2**24 + 1):  # 256 MiB of zeros, in a file of one MiB
+                member.write(bytes(2**24))
+    assert padded.stat().st_size < 2**21
     evaluate(padded, "the checkpoint unpacks to")
 
 
