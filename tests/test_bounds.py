@@ -123,8 +123,8 @@ def header(rows: int, columns: int = 4) -> bytes:
 
 def test_a_network_far_larger_than_its_weights_is_refused_before_it_is_built(tmp_path):
     config = torch.load(CARTPOLE, weights_only=True)["config"]
-    words = "weight 'actor.net.0.weight' has shape (64, 4), expected"
-    _, small = evaluate(expert_with(tmp_path, "small.pt", config={**config, "hidden": [8, 8]}),
+    words = "weight 'actor.net.6.bias' is missing"  # the expert has two hidden layers
+    _, small = evaluate(expert_with(tmp_path, "small.pt", config={**config, "hidden": [8] * 3}),
                         words)
     # 3 x 4096 is within every bound: 134 MB of weights, if the network were built to compare
     _, large = evaluate(expert_with(tmp_path, "large.pt",
