@@ -81,7 +81,14 @@ class Demonstration:
         return digest.hexdigest()
 
     def save(self, path: str | Path) -> None:
-        """Write the demonstration to ``path`` (``.npz``), atomically."""
+        """Write the demonstration to ``path`` (``.npz``), atomically.
+
+        A provenance longer than :meth:`load` reads is refused before anything is written.
+        """
+        provenance = json.dumps(self.provenance, sort_keys=True)
+        if len(provenance) > MAX_PROVENANCE:
+            raise OneshotError(f"provenance is {len(provenance)} characters of JSON, more than "
+                               f"the {MAX_PROVENANCE} a demonstration file may hold")
         with atomic_path(path) as tmp, open(tmp, "wb") as f:
             np.savez(
                 f,
@@ -91,7 +98,7 @@ class Demonstration:
                 observations=self.observations,
                 actions=self.actions,
                 rewards=self.rewards,
-                provenance=np.str_(json.dumps(self.provenance, sort_keys=True)),
+                provenance=np.str_(provenance),
             )
 
     @classmethod

@@ -22,6 +22,8 @@ import pytest
 import torch
 
 from oneshot import shipped
+from oneshot.demos import MAX_PROVENANCE, Demonstration
+from oneshot.errors import OneshotError
 
 CARTPOLE = shipped.expert_dir("CartPole-v1") / "expert.pt"
 CAP = 3 * 2**29
@@ -212,6 +214,15 @@ def test_a_compressed_array_past_the_horizon_is_never_decompressed(tmp_path):
 def test_a_deeply_nested_provenance_in_a_demonstration_is_one_line(tmp_path):
     deep = np.str_("[" * 100_000 + "]" * 100_000)
     imitate(demo_with(tmp_path, provenance=deep), "provenance is nested more than 32 deep")
+
+
+def test_a_provenance_too_long_to_load_is_never_saved(tmp_path):
+    demo = Demonstration.load(shipped.demo_path("Pendulum-v1"), "Pendulum-v1")
+    long = Demonstration(demo.env_id, demo.observations, demo.actions, demo.rewards, demo.seed,
+                         {"note": "x" * MAX_PROVENANCE})
+    with pytest.raises(OneshotError, match="characters of JSON, more than"):
+        long.save(tmp_path / "long.npz")
+    assert not list(tmp_path.iterdir())
 
 
 def test_observations_too_large_for_float32_statistics_are_refused_before_training(tmp_path):
