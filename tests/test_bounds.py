@@ -234,6 +234,25 @@ def test_observations_too_large_for_float32_statistics_are_refused_before_traini
     assert not (tmp_path / "out" / "policy_seed0.pt").exists()
 
 
+def test_files_larger_than_their_bound_are_refused_unread(tmp_path):
+    demo = tmp_path / "huge.npz"
+    with open(demo, "wb") as sparse:  # no disk is spent: the file is a hole
+        sparse.truncate(2**24 + 1)
+    imitate(demo, "is 16777217 bytes, more than the 16777216 a demonstration may be")
+    checkpoint = tmp_path / "huge.pt"
+    with open(checkpoint, "wb") as sparse:
+        sparse.truncate(2**28 + 1)
+    evaluate(checkpoint, "is 268435457 bytes, more than the 268435456 a checkpoint may be")
+
+
+def test_an_archive_with_a_huge_table_of_contents_is_refused_before_it_is_parsed(tmp_path):
+    path = demo_with(tmp_path)
+    with zipfile.ZipFile(path, "a") as archive:
+        for k in range(30_000):  # about 54 bytes each in the table: over its 1 MiB bound
+            archive.writestr(f"{k:08d}", b"")
+    imitate(path, "declares a table of contents of")
+
+
 # --- what is not a regular file --------------------------------------------------------------
 
 
