@@ -17,7 +17,7 @@ import json
 import math
 import zipfile
 import zlib
-from collections.abc import Container, Iterator
+from collections.abc import Container, Iterable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -305,6 +305,18 @@ def play_episode(
         next_obs, reward, terminated, truncated, _ = env.step(action)
         yield obs, action, float(reward), frame
         obs, done, t = next_obs, terminated or truncated, t + 1
+
+
+def visited_states(env_id: str, policy: Policy, seeds: Iterable[int]) -> np.ndarray:
+    """The states ``policy`` visits in one episode from each of ``seeds``, stacked.
+
+    Where a policy goes, on any episodes, the test episodes included: nothing learns
+    from these states, unlike a demonstration's.
+    """
+    env = make_env(env_id)
+    states = [state for seed in seeds for state, _, _, _ in play_episode(env, policy, seed)]
+    env.close()
+    return np.asarray(states, dtype=np.float32)
 
 
 def record_demonstration(

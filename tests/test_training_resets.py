@@ -89,3 +89,15 @@ def test_a_demonstration_is_never_recorded_from_an_evaluation_start(seed):
         record_demonstration("CartPole-v1", RandomPolicy("CartPole-v1", 0), seed)
     assert len(record_demonstration("CartPole-v1", RandomPolicy("CartPole-v1", 0),
                                     TEST_SEED + 1000)) >= 1
+
+
+def test_the_states_a_policy_visits_may_come_from_test_episodes():
+    from oneshot.demos import record_demonstration, visited_states
+    from oneshot.policies import RandomPolicy
+
+    policy = RandomPolicy("CartPole-v1", 0)
+    states = visited_states("CartPole-v1", policy, [TEST_SEED, TEST_SEED + 1])
+    first = record_demonstration("CartPole-v1", RandomPolicy("CartPole-v1", 0), 5)
+    assert np.array_equal(visited_states("CartPole-v1", RandomPolicy("CartPole-v1", 0), [5]),
+                          first.observations)
+    assert states.shape[1] == 4 and len(states) >= 2
