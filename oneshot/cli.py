@@ -18,8 +18,21 @@ from typing import TYPE_CHECKING
 
 from oneshot.errors import OneshotError
 from oneshot.files import check_replaceable, claim_folder, json_text, writable_folder, write_json
+from oneshot.protocol import (
+    ALL_ENVIRONMENTS,
+    ENVIRONMENTS,
+    EPISODES,
+    MAX_EPISODES,
+    SAMPLES,
+    TEST_SEED,
+    VALIDATION_SEED,
+    WINDOW,
+)
 
-if TYPE_CHECKING:  # the subcommands import what they need when they run, to start fast
+# The parser reads only oneshot.protocol: --help and a bad argument answer before torch and
+# gymnasium are imported (seconds), and an interruption or a failed import while they load
+# falls inside main's handlers.  The subcommands import what they need when they run.
+if TYPE_CHECKING:
     from oneshot.demos import Demonstration
 
 
@@ -67,8 +80,6 @@ def _seed(text: str) -> int:
 
 
 def _add_evaluate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.evaluate import EPISODES, MAX_EPISODES, TEST_SEED, VALIDATION_SEED
-
     parser.add_argument("--env", required=True, help="gymnasium environment id, e.g. CartPole-v1")
     parser.add_argument(
         "--policy", required=True, help="'random', 'expert' (the shipped expert) or a policy file"
@@ -184,17 +195,14 @@ def _run_demo(args: argparse.Namespace) -> dict:
 
 
 def _add_imitate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.imitation import ImitationConfig
-
-    defaults = ImitationConfig("CartPole-v1")
     parser.add_argument("--env", required=True, help="gymnasium environment id")
     parser.add_argument("--demo", help=DEMO_HELP)
     parser.add_argument("--method", choices=["gan", "bc"], default="gan",
                         help="the paper's GAN or behavioural cloning (default: %(default)s)")
-    parser.add_argument("--window", type=_count(10**6), help="window length m "
-                        f"(default: {defaults.window})")
+    parser.add_argument("--window", type=_count(10**6), help="window length m (default: "
+                        f"{WINDOW}, or the study's choice for --env, oneshot.gan.CHOSEN)")
     parser.add_argument("--samples", type=_count(MAX_SAMPLES),
-                        help=f"iterations per seed (default: {defaults.samples:,})")
+                        help=f"iterations per seed (default: {SAMPLES:,})")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
                         help="train K seeds, SEED .. SEED+K-1, in one batched computation per "
                         "executor slot (default: 1)")
@@ -343,8 +351,6 @@ def _run_gail(args: argparse.Namespace) -> dict:
 
 
 def _add_reproduce(parser: argparse.ArgumentParser) -> None:
-    from oneshot.reproduce import ALL_ENVIRONMENTS, ENVIRONMENTS
-
     parser.add_argument("--quick", action="store_true",
                         help="the same pipeline at a small budget; results are marked quick")
     parser.add_argument("--out", type=Path, help="output folder; an unfinished run resumes "
@@ -379,11 +385,9 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
 
 
 def _add_study(parser: argparse.ArgumentParser) -> None:
-    from oneshot.study import VARIANTS
-
     parser.add_argument("--out", type=Path, required=True,
                         help="folder of per-variant results; an unfinished study resumes")
-    parser.add_argument("--env", action="append", choices=list(VARIANTS),
+    parser.add_argument("--env", action="append", choices=list(ALL_ENVIRONMENTS),
                         help="environment to study (repeatable; default: all)")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS),
                         help="training seeds per variant (default: 5, or 2 with --quick)")

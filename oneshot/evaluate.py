@@ -24,15 +24,10 @@ from oneshot.envs import make_vector_env
 from oneshot.errors import OneshotError
 from oneshot.policies import Policy
 
-EPISODES = 100
-"""The paper's number of evaluation episodes."""
-TEST_SEED = 1_000_000
-"""First reset seed of the test episodes, far from the seeds of any demonstration."""
-VALIDATION_SEED = 2_000_000
-"""First reset seed of the validation episodes, on which every choice is made."""
-MAX_EPISODES = 1_000_000
-"""More episodes than any table needs (beyond it a typo would run for days); from
-TEST_SEED, at most this many never reach VALIDATION_SEED."""
+# the numbers of the protocol live in oneshot.protocol, light enough for the command line's
+# parser; the chapters and tests name them here, beside the episodes they seed
+from oneshot.protocol import EPISODES, MAX_EPISODES, TEST_SEED, VALIDATION_SEED  # noqa: F401
+
 _MAX_PARALLEL = 100
 
 

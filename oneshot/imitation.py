@@ -35,6 +35,7 @@ from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces
 from oneshot.errors import OneshotError, check_setting_types
 from oneshot.nets import mlp
+from oneshot.protocol import SAMPLES, WINDOW
 from oneshot.windows import ORDERS, demonstration_windows, window_order
 
 
@@ -43,9 +44,9 @@ class ImitationConfig:
     """The settings of a run over the demonstration's windows, shared by the GAN and BC."""
 
     env_id: str
-    samples: int = 10_000_000
+    samples: int = SAMPLES
     """Iterations: state-action samples processed by updates, per seed."""
-    window: int = 50
+    window: int = WINDOW
     """m, the length of a sub-demonstration tau_k."""
     windows_per_update: int = 8
     """Sub-demonstrations in one update's batch (batch = window * windows_per_update)."""

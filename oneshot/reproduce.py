@@ -37,15 +37,9 @@ from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, evaluate_on, return_statistics
 from oneshot.files import atomic_path, write_json
 from oneshot.policies import Policy
+from oneshot.protocol import ALL_ENVIRONMENTS, ENVIRONMENTS
 from oneshot.sweeps import Executor, Sweep, Unit, Worker, read_record
 
-ENVIRONMENTS = paper.ENVIRONMENTS
-"""The paper's two tasks: what ``reproduce`` runs unless told otherwise."""
-BEYOND_ENVIRONMENTS = ("Hopper-v5",)
-"""Chapter 7's locomotion task: the same learners from one demonstration, without the
-paper's Table 2 (its timings are the paper's claim about its own two tasks) and without
-mirror rows (MuJoCo's Hopper has no built-in mirror image)."""
-ALL_ENVIRONMENTS = ENVIRONMENTS + BEYOND_ENVIRONMENTS
 REFERENCE_ENV = "Pendulum-v1"
 """The task small enough to solve by dynamic programming (``oneshot.optimal``)."""
 PAPER_METHODS = ("trpo", "gan-literal", "gan", "bc")
