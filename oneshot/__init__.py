@@ -36,7 +36,16 @@ figures and the command line.
 :func:`results_dir` finds the book's committed results.
 """
 
-from oneshot.shipped import results_dir
-
 __all__ = ["results_dir"]
+
+
+def __getattr__(name: str):
+    # results_dir is imported when first asked for, not with the package: ``python -m
+    # oneshot`` imports this package before any of its code can catch a Ctrl-C, so
+    # importing the package must take no time
+    if name == "results_dir":
+        from oneshot.shipped import results_dir
+
+        return results_dir
+    raise AttributeError(f"module 'oneshot' has no attribute {name!r}")
 __version__ = "0.1.0"

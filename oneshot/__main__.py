@@ -1,7 +1,17 @@
 """``python -m oneshot``: see :mod:`oneshot.cli`."""
 
+import io
 import sys
 
-from oneshot.cli import main
+try:  # Ctrl-C while the command line itself loads, before any work: one line, status 130
+    # A path's undecodable bytes (Python holds them as lone surrogates) print as escapes,
+    # never as a UnicodeEncodeError, even under PYTHONIOENCODING=utf-8:strict.
+    for _stream in (sys.stdout, sys.stderr):
+        if isinstance(_stream, io.TextIOWrapper):
+            _stream.reconfigure(errors="backslashreplace")
+    from oneshot.cli import main
+except KeyboardInterrupt:
+    print("oneshot: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

@@ -367,7 +367,7 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
     from oneshot import reproduce, sweeps
 
     budget = reproduce.QUICK if args.quick else reproduce.FULL
-    out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
+    out = args.out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
     envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
     results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
                             progress=True, executor=sweeps.executor(args.executor, args.address))
@@ -576,33 +576,66 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; return the process exit status."""
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    args.command_line = "python -m oneshot " + shlex.join(argv)
+    args = None  # until parsed: argparse's own errors exit 2 from parse_args, in one line
     try:
+        args = build_parser().parse_args(argv)
+        args.command_line = "python -m oneshot " + shlex.join(argv)
         if args.command in ("expert", "gail"):
             with _output_folder(args.out, _outputs(args), args.overwrite):
                 summary = args.run(args)
         else:
             summary = args.run(args)
     except OneshotError as error:
-        return _fail(args.command, str(error))
+        return _fail(args, str(error))
     except OSError as error:  # unwritable, read-only or full: the machine, not a bug
-        where = f"{error.filename}: " if error.filename else ""
-        return _fail(args.command, f"{where}{error.strerror or error}")
+        # a write that fails on a full disk names no file; the output it was writing does
+        where = error.filename if error.filename is not None else _destination(args)
+        return _fail(args, (f"{where}: " if where else "") + str(error.strerror or error))
     except MemoryError:
-        return _fail(args.command, "out of memory; ask for fewer seeds, episodes or samples")
+        return _fail(args, "out of memory; ask for fewer seeds, episodes or samples")
+    except ImportError as error:  # torch's libraries fail to load under a small ulimit -v
+        return _fail(args, f"cannot load {error.name or 'a library'} ({_first_line(error)}); "
+                     "is memory limited (ulimit -v) or the installation broken?")
     except KeyboardInterrupt:
-        again = ("run the same command again to resume" if args.command in RESUMABLE
-                 else "finished files are complete, nothing is half-written")
-        print(f"oneshot {args.command}: interrupted; {again}", file=sys.stderr)
-        return 130
+        return _interrupted(args.command if args else None)
     if args.json:
         print(json_text(summary))
     return 0
 
 
-def _fail(command: str, message: str) -> int:
-    print(f"oneshot {command}: error: {message.strip().splitlines()[0]}", file=sys.stderr)
+def _interrupted(command: str | None) -> int:
+    """Say that Ctrl-C stopped ``command`` (None: before it was known); the exit status."""
+    if command is None:
+        print("oneshot: interrupted", file=sys.stderr)
+    else:
+        again = ("run the same command again to resume" if command in RESUMABLE
+                 else "finished files are complete, nothing is half-written")
+        print(f"oneshot {command}: interrupted; {again}", file=sys.stderr)
+    return 130
+
+
+def _destination(args: argparse.Namespace | None) -> str:
+    """What the command writes, for an error that names no file; empty if it writes nothing."""
+    outputs = [getattr(args, name, None) for name in ("out", "export_minari")]
+    return " or ".join(str(path) for path in outputs if path is not None)
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _fail(args: argparse.Namespace | None, message: str) -> int:
+    command = "oneshot" if args is None else f"oneshot {args.command}"
+    print(f"{command}: error: {_printable(message.strip())}", file=sys.stderr)
     return 2
+
+
+def _printable(text: str) -> str:
+    """``text`` on one line that any stream can print: control characters (a newline in a
+    path) escaped as ``repr`` escapes them, and a file name's undecodable bytes, which
+    Python holds as lone surrogates, as ``\\xNN``."""
+    return "".join(char if char.isprintable()
+                   else f"\\x{ord(char) - 0xDC00:02x}" if "\udc80" <= char <= "\udcff"
+                   else char.encode("unicode_escape").decode("ascii") for char in text)
