@@ -248,12 +248,20 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from oneshot import methods, sweeps
+    from oneshot.imitation import check_demonstrations
+    from oneshot.symmetry import mirror
 
     if args.seed + args.seeds > 2**32:
         raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
     demo_path, demo = _demonstration(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
     method = args.method + ("+mirror" if args.mirror else "")
+    # what a unit would find only in a worker, found here: a failed unit's advice, to run
+    # the same command again, cannot help with a window longer than the demonstration
+    check_demonstrations(demo, args.env, methods.imitation_config(method, args.env,
+                                                                  overrides)["window"])
+    if args.mirror:
+        mirror(args.env)
     seeds = list(range(args.seed, args.seed + args.seeds))
     outputs = [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
     provenance = {"command": args.command_line, "demo": str(demo_path)}
