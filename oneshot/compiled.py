@@ -35,26 +35,30 @@ class Update:
 
     def __init__(self, function: Callable, compile: bool):
         self.eager = function
-        # cpp_wrapper: the generated code calls its kernels from C++, not Python, which
-        # halves the overhead left per call (one update of 400 samples is a millisecond)
-        self.compiled = (torch.compile(function, fullgraph=True, dynamic=False,
-                                       options={"cpp_wrapper": True}) if compile else None)
+        self._compile = compile  # false from the start, or once compiling has failed
+        self.compiled: Callable | None = None
         self.compile_seconds = 0.0
         self._shapes: list[torch.Size] | None = None
 
     def __call__(self, *args: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        if self.compiled is None:
+        if not self._compile:
             return self.eager(*args)
         shapes = [arg.shape for arg in args]
-        if self._shapes is not None:
+        if self.compiled is not None:
             return (self.compiled if shapes == self._shapes else self.eager)(*args)
         # the first call compiles; the function is pure, so on failure run it again eagerly
         start = time.perf_counter()
         self._shapes = shapes
         try:
+            # torch.compile itself is inside the fallback: it imports the compiler stack,
+            # which fails on a broken cache (TORCHINDUCTOR_CACHE_DIR naming a file).
+            # cpp_wrapper: the generated code calls its kernels from C++, not Python, which
+            # halves the overhead left per call (one update of 400 samples is a millisecond)
+            self.compiled = torch.compile(self.eager, fullgraph=True, dynamic=False,
+                                          options={"cpp_wrapper": True})
             outputs = self.compiled(*args)
         except Exception as error:  # any failure of the compiler stack: its types vary by version
-            self.compiled = None
+            self._compile, self.compiled = False, None
             _warn_once(error)
             return self.eager(*args)
         self.compile_seconds = time.perf_counter() - start
