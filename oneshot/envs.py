@@ -57,9 +57,10 @@ def _make(env_id: str, **kwargs) -> gym.Env:
         with warnings.catch_warnings():  # a deprecated env would print its warning to stderr
             warnings.simplefilter("ignore")
             env = gym.make(env_id, **kwargs)
-    except (gym.error.Error, ImportError, AttributeError) as error:
+    except (gym.error.Error, ImportError, AttributeError, RuntimeError) as error:
         # a registered id whose entry point needs a package that is not installed
-        # (jax, shimmy), or a "module:Env" id whose module or class does not exist
+        # (jax, shimmy), a "module:Env" id whose module or class does not exist, or an
+        # entry point whose import refuses the machine's settings (MuJoCo's, MUJOCO_GL=bogus)
         first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
         raise OneshotError(f"cannot make environment {env_id!r}: "
                            f"{first_line or type(error).__name__}") from None
