@@ -300,34 +300,52 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
                "environments": {}}
     read: list[Path] = []
 
-    def read_unit(path: Path) -> dict:
-        """One finished unit, noted for ``made_by``; a missing one is a clear error."""
+    def read_unit(path: Path, returns: tuple[int, ...] | None = None,
+                  **fields: type | tuple[type, ...]) -> dict:
+        """One finished unit, noted for ``made_by``.  A missing one is a clear error, and so
+        is one (edited by hand, or by another version) whose returns are not finite numbers
+        of the shape ``returns`` (episodes, or seeds by episodes), or without the ``fields``
+        of these types that the results read."""
         if not path.exists():
             raise OneshotError(f"{path}: unit missing")
         read.append(path)
-        return read_record(path)
+        record = read_record(path)
+        if returns is not None:
+            _check_returns(path, record.get("returns"), returns)
+        for name, kind in fields.items():
+            if not isinstance(record.get(name), kind):
+                raise OneshotError(f"{path}: the unit's {name} is missing or of the wrong type; "
+                                   "delete the file to run the unit again")
+        return record
 
+    number = (int, float)
+    episodes, seeds = (budget.episodes,), (budget.seeds, budget.episodes)
     for env_id in envs:
         methods = {}
         for method in table_methods(env_id):
             if method == "gail":
-                runs = [read_unit(units / f"{env_id}-gail-seed{s}.json")
+                runs = [read_unit(units / f"{env_id}-gail-seed{s}.json", episodes,
+                                  seconds=number, steps=int, curve=list)
                         for s in training_seeds(budget)]
                 row = return_statistics([run["returns"] for run in runs])
                 row["train_minutes"] = sum(run["seconds"] for run in runs) / 60
                 row["env_steps"] = [run["steps"] for run in runs]
                 row["curves"] = [run["curve"] for run in runs]
             elif method == "trpo":
-                row = return_statistics([read_unit(units / f"{env_id}-trpo.json")["returns"]])
+                row = return_statistics(
+                    [read_unit(units / f"{env_id}-trpo.json", episodes)["returns"]])
             else:
-                trained = read_unit(units / f"{env_id}-{method}.json")
+                trained = read_unit(units / f"{env_id}-{method}.json", seeds,
+                                    seconds=number, samples=int)
                 row = return_statistics(trained["returns"])
                 row["train_minutes"] = trained["seconds"] / 60
                 row["samples"] = trained["samples"]
             methods[method] = row
         timing = {}
         for method in ("trpo", "gan") if timed(env_id) else ():
-            runs = [read_unit(units / f"{env_id}-{method}-timing-run{r}.json")
+            runs = [read_unit(units / f"{env_id}-{method}-timing-run{r}.json",
+                              minutes_for_table2=number, extrapolated=bool,
+                              iterations_per_second=number, measured_iterations=int)
                     for r in range(budget.timing_runs)]
             minutes = [r["minutes_for_table2"] for r in runs]
             timing[method] = {"runs": runs, "minutes_mean": float(np.mean(minutes)),
@@ -336,16 +354,27 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
         results["environments"][env_id] = {"methods": methods, "timing": timing}
         if env_id == REFERENCE_ENV:
             results["environments"][env_id]["optimal"] = return_statistics(
-                [read_unit(units / f"{env_id}-optimal.json")["returns"]])
+                [read_unit(units / f"{env_id}-optimal.json", episodes)["returns"]])
     results["made_by"] = made_by(read)
     return results
+
+
+def _check_returns(path: Path, returns: object, shape: tuple[int, ...]) -> None:
+    try:
+        table = np.asarray(returns, dtype=float)
+    except (TypeError, ValueError):  # a ragged table, or strings among the numbers
+        table = None
+    if table is None or table.shape != shape or not np.isfinite(table).all():
+        raise OneshotError(f"{path}: the unit's returns are not finite numbers of shape "
+                           f"{shape}; delete the file to run the unit again")
 
 
 def made_by(paths: list[Path]) -> list[dict]:
     """The commits (dirty or not) and CPUs that made these unit records, with a count each."""
     counts: dict[tuple, int] = {}
     for path in dict.fromkeys(paths):
-        made = read_record(path)["unit"].get("provenance", {})
+        made = read_record(path)["unit"].get("provenance")
+        made = made if isinstance(made, dict) else {}
         key = (made.get("git_commit", "unknown"), made.get("git_dirty"), made.get("cpu"))
         counts[key] = counts.get(key, 0) + 1
     return [{"git_commit": commit, "git_dirty": dirty, "cpu": cpu, "units": count}

@@ -429,7 +429,7 @@ class Sweep:
         record = read_record(path)
         meta = record["unit"]
         if meta.get("key") != unit.key:
-            before = meta.get("settings") or {}
+            before = meta.get("settings") if isinstance(meta.get("settings"), dict) else {}
             changed = sorted(name for name in before.keys() | unit.settings.keys()
                              if before.get(name) != unit.settings.get(name))
             raise OneshotError(f"{path} was made with other settings ({', '.join(changed)}); "
@@ -488,6 +488,10 @@ def read_record(path: Path) -> dict:
     if not isinstance(record, dict) or not isinstance(record.get("unit"), dict):
         raise OneshotError(f"{path} is not a unit record of this runner (no unit key); "
                            "use another --out")
+    files = record["unit"].get("files", {})
+    if not (isinstance(files, dict) and all(isinstance(digest, str) for digest in files.values())):
+        raise OneshotError(f"{path}: its unit.files is not a table of file digests; "
+                           "delete it to run the unit again")
     return record
 
 
