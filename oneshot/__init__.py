@@ -7,6 +7,7 @@ figures and the command line.
 ==============  ===========================================================
 *foundations*
 ``paper``       the paper's own numbers, Tables 1 and 2
+``protocol``    the book's tasks, episodes and default budget, light for the parser
 ``envs``        environments and seeding (chapter 1)
 ``demos``       the single demonstration D, recorded, saved, validated (ch. 1)
 ``policies``    what a policy is; the random policy (ch. 1)
