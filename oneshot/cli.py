@@ -200,7 +200,8 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", choices=["gan", "bc"], default="gan",
                         help="the paper's GAN or behavioural cloning (default: %(default)s)")
     parser.add_argument("--window", type=_count(10**6), help="window length m (default: "
-                        f"{WINDOW}, or the study's choice for --env, oneshot.gan.CHOSEN)")
+                        f"{WINDOW}, or the GAN's as the study chose it for --env: "
+                        "oneshot.gan.CHOSEN)")
     parser.add_argument("--samples", type=_count(MAX_SAMPLES),
                         help=f"iterations per seed (default: {SAMPLES:,})")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
