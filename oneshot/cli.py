@@ -9,8 +9,11 @@ folders are checked, and claimed, before any work starts.
 """
 
 import argparse
+import importlib
 import shlex
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -590,6 +593,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         args.command_line = "python -m oneshot " + shlex.join(argv)
+        if args.command != "execute":  # the one subcommand that runs without torch
+            with _interrupt_deferred():
+                # numpy first: its OpenBLAS, which exits the process when it cannot
+                # allocate its buffers, then loads before torch has taken the address
+                # space, and a small ulimit -v fails in torch's import, as one line
+                for name in ("numpy", "torch"):
+                    importlib.import_module(name)
         if args.command in ("expert", "gail"):
             with _output_folder(args.out, _outputs(args), args.overwrite):
                 summary = args.run(args)
@@ -611,6 +621,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.json:
         print(json_text(summary))
     return 0
+
+
+@contextmanager
+def _interrupt_deferred() -> Iterator[None]:
+    """Ctrl-C held back until the block ends, then raised.  A KeyboardInterrupt raised
+    inside torch's C++ initialisation cannot pass through it: the process is terminated
+    (SIGABRT, 'pybind11::error_already_set'), with no line of ours."""
+    if threading.current_thread() is not threading.main_thread():  # no signals there
+        yield
+        return
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda *_: received.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
 
 
 def _interrupted(command: str | None) -> int:

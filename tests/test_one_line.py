@@ -81,28 +81,39 @@ def test_the_parsers_choices_are_the_environments_the_book_studies():
 # --- Ctrl-C and a memory limit, at any moment ---------------------------------------------
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.05, 0.1, 0.3, 0.6, 1.0, 2.0, 3.0])
-def test_ctrl_c_at_any_early_moment_is_one_line_and_status_130(delay):
-    """SIGINT ``delay`` seconds after the command line's first import (``oneshot.errors``):
-    during the imports, the parsing, the work.  Before it, the interpreter's own start and
-    runpy's search for ``oneshot.__main__`` are Python's, which no code of ours can guard."""
+def interrupted(after: set[str], delay: float) -> None:
+    """SIGINT ``delay`` seconds after the first of the modules ``after`` is imported; the run
+    must end with one line and status 130."""
     process = subprocess.Popen(  # a million episodes: still evaluating at the last moment
         [sys.executable, "-X", "importtime", "-m", "oneshot", "evaluate", "--env",
          "CartPole-v1", "--policy", "random", "--episodes", "1000000"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = [process.stderr.readline()]
-    while first[-1] and imported(first[-1]) != {"oneshot.errors"}:
+    while first[-1] and not imported(first[-1]) & after:
         first.append(process.stderr.readline())
     time.sleep(delay)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
     err = "".join(line for line in [*first, *err.splitlines(True)]
                   if not line.startswith("import time:"))
-    # An interruption inside torch's import can leave CPython's flag of an unhandled
-    # KeyboardInterrupt set (pybind11 runs code through PyRun_String, which sets it); the
-    # interpreter then ends by SIGINT after main has returned 130.  A shell reports both as 130.
-    status = 130 if process.returncode == -signal.SIGINT else process.returncode
-    one_line(subprocess.CompletedProcess(process.args, status, "", err), 130, "interrupted")
+    one_line(subprocess.CompletedProcess(process.args, process.returncode, "", err), 130,
+             "interrupted")
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.1, 0.3, 0.6, 1.0, 2.0, 3.0])
+def test_ctrl_c_at_any_early_moment_is_one_line_and_status_130(delay):
+    """From the command line's first import (``oneshot.errors``): during the imports, the
+    parsing, the work.  Before it, the interpreter's own start and runpy's search for
+    ``oneshot.__main__`` are Python's, which no code of ours can guard."""
+    interrupted({"oneshot.errors"}, delay)
+
+
+@pytest.mark.parametrize("attempt", range(3))
+def test_ctrl_c_inside_torchs_initialisation_is_one_line_and_status_130(attempt):
+    """When torch's import has just loaded ``queue``, in its C++ initialisation, where a
+    KeyboardInterrupt terminates the process (SIGABRT, pybind11::error_already_set) in 3
+    attempts of 4; main holds Ctrl-C back until torch is loaded."""
+    interrupted({"queue", "torch"}, 0.0)
 
 
 def _limit_memory(megabytes: int):
