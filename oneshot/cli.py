@@ -628,8 +628,9 @@ def _interrupt_deferred() -> Iterator[None]:
     """Ctrl-C held back until the block ends, then raised.  A KeyboardInterrupt raised
     inside torch's C++ initialisation cannot pass through it: the process is terminated
     (SIGABRT, 'pybind11::error_already_set'), with no line of ours."""
-    if threading.current_thread() is not threading.main_thread():  # no signals there
-        yield
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield  # no signal handlers off the main thread; an ignored Ctrl-C stays ignored
         return
     received = []
     previous = signal.signal(signal.SIGINT, lambda *_: received.append(True))
