@@ -7,6 +7,7 @@ figures and the command line.
 ==============  ===========================================================
 *foundations*
 ``paper``       the paper's own numbers, Tables 1 and 2
+``protocol``    the book's tasks, episodes and default budget, light for the parser
 ``envs``        environments and seeding (chapter 1)
 ``demos``       the single demonstration D, recorded, saved, validated (ch. 1)
 ``policies``    what a policy is; the random policy (ch. 1)
@@ -36,7 +37,16 @@ figures and the command line.
 :func:`results_dir` finds the book's committed results.
 """
 
-from oneshot.shipped import results_dir
-
 __all__ = ["results_dir"]
+
+
+def __getattr__(name: str):
+    # results_dir is imported when first asked for, not with the package: ``python -m
+    # oneshot`` imports this package before any of its code can catch a Ctrl-C, so
+    # importing the package must take no time
+    if name == "results_dir":
+        from oneshot.shipped import results_dir
+
+        return results_dir
+    raise AttributeError(f"module 'oneshot' has no attribute {name!r}")
 __version__ = "0.1.0"

@@ -9,8 +9,11 @@ folders are checked, and claimed, before any work starts.
 """
 
 import argparse
+import importlib
 import shlex
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -18,8 +21,21 @@ from typing import TYPE_CHECKING
 
 from oneshot.errors import OneshotError
 from oneshot.files import check_replaceable, claim_folder, json_text, writable_folder, write_json
+from oneshot.protocol import (
+    ALL_ENVIRONMENTS,
+    ENVIRONMENTS,
+    EPISODES,
+    MAX_EPISODES,
+    SAMPLES,
+    TEST_SEED,
+    VALIDATION_SEED,
+    WINDOW,
+)
 
-if TYPE_CHECKING:  # the subcommands import what they need when they run, to start fast
+# The parser reads only oneshot.protocol: --help and a bad argument answer before torch and
+# gymnasium are imported (seconds), and an interruption or a failed import while they load
+# falls inside main's handlers.  The subcommands import what they need when they run.
+if TYPE_CHECKING:
     from oneshot.demos import Demonstration
 
 
@@ -67,8 +83,6 @@ def _seed(text: str) -> int:
 
 
 def _add_evaluate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.evaluate import EPISODES, MAX_EPISODES, TEST_SEED, VALIDATION_SEED
-
     parser.add_argument("--env", required=True, help="gymnasium environment id, e.g. CartPole-v1")
     parser.add_argument(
         "--policy", required=True, help="'random', 'expert' (the shipped expert) or a policy file"
@@ -190,17 +204,15 @@ def _run_demo(args: argparse.Namespace) -> dict:
 
 
 def _add_imitate(parser: argparse.ArgumentParser) -> None:
-    from oneshot.imitation import ImitationConfig
-
-    defaults = ImitationConfig("CartPole-v1")
     parser.add_argument("--env", required=True, help="gymnasium environment id")
     parser.add_argument("--demo", help=DEMO_HELP)
     parser.add_argument("--method", choices=["gan", "bc"], default="gan",
                         help="the paper's GAN or behavioural cloning (default: %(default)s)")
-    parser.add_argument("--window", type=_count(10**6), help="window length m "
-                        f"(default: {defaults.window})")
+    parser.add_argument("--window", type=_count(10**6), help="window length m (default: "
+                        f"{WINDOW}, or the GAN's as the study chose it for --env: "
+                        "oneshot.gan.CHOSEN)")
     parser.add_argument("--samples", type=_count(MAX_SAMPLES),
-                        help=f"iterations per seed (default: {defaults.samples:,})")
+                        help=f"iterations per seed (default: {SAMPLES:,})")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS), default=1,
                         help="train K seeds, SEED .. SEED+K-1, in one batched computation per "
                         "executor slot (default: 1)")
@@ -248,12 +260,20 @@ def _run_imitate(args: argparse.Namespace) -> dict:
 
     from oneshot import methods, sweeps
     from oneshot.files import SETTING_ASIDE, set_aside
+    from oneshot.imitation import check_demonstrations
+    from oneshot.symmetry import mirror
 
     if args.seed + args.seeds > 2**32:
         raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
     demo_path, demo = _demonstration(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
     method = args.method + ("+mirror" if args.mirror else "")
+    # what a unit would find only in a worker, found here: a failed unit's advice, to run
+    # the same command again, cannot help with a window longer than the demonstration
+    check_demonstrations(demo, args.env, methods.imitation_config(method, args.env,
+                                                                  overrides)["window"])
+    if args.mirror:
+        mirror(args.env)
     seeds = list(range(args.seed, args.seed + args.seeds))
     outputs = [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
     provenance = {"command": args.command_line, "demo": str(demo_path)}
@@ -383,8 +403,6 @@ def _run_gail(args: argparse.Namespace) -> dict:
 
 
 def _add_reproduce(parser: argparse.ArgumentParser) -> None:
-    from oneshot.reproduce import ALL_ENVIRONMENTS, ENVIRONMENTS
-
     parser.add_argument("--quick", action="store_true",
                         help="the same pipeline at a small budget; results are marked quick")
     parser.add_argument("--out", type=Path, help="output folder; an unfinished run resumes "
@@ -401,7 +419,7 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
     from oneshot import reproduce, sweeps
 
     budget = reproduce.QUICK if args.quick else reproduce.FULL
-    out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
+    out = args.out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
     envs = tuple(dict.fromkeys(args.env or reproduce.ENVIRONMENTS))
     results = reproduce.run(out, budget, envs, args.retrain_expert, args.command_line,
                             progress=True, executor=sweeps.executor(args.executor, args.address))
@@ -419,11 +437,9 @@ def _run_reproduce(args: argparse.Namespace) -> dict:
 
 
 def _add_study(parser: argparse.ArgumentParser) -> None:
-    from oneshot.study import VARIANTS
-
     parser.add_argument("--out", type=Path, required=True,
                         help="folder of per-variant results; an unfinished study resumes")
-    parser.add_argument("--env", action="append", choices=list(VARIANTS),
+    parser.add_argument("--env", action="append", choices=list(ALL_ENVIRONMENTS),
                         help="environment to study (repeatable; default: all)")
     parser.add_argument("--seeds", type=_count(MAX_SEEDS),
                         help="training seeds per variant (default: 5, or 2 with --quick)")
@@ -647,33 +663,92 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; return the process exit status."""
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    args.command_line = "python -m oneshot " + shlex.join(argv)
+    args = None  # until parsed: argparse's own errors exit 2 from parse_args, in one line
     try:
+        args = build_parser().parse_args(argv)
+        args.command_line = "python -m oneshot " + shlex.join(argv)
+        if args.command != "execute":  # the one subcommand that runs without torch
+            with _interrupt_deferred():
+                # numpy first: its OpenBLAS, which exits the process when it cannot
+                # allocate its buffers, then loads before torch has taken the address
+                # space, and a small ulimit -v fails in torch's import, as one line
+                for name in ("numpy", "torch"):
+                    importlib.import_module(name)
         if args.command in ("expert", "gail"):
             with _output_folder(args.out, _outputs(args), args.overwrite):
                 summary = args.run(args)
         else:
             summary = args.run(args)
     except OneshotError as error:
-        return _fail(args.command, str(error))
+        return _fail(args, str(error))
     except OSError as error:  # unwritable, read-only or full: the machine, not a bug
-        where = f"{error.filename}: " if error.filename else ""
-        return _fail(args.command, f"{where}{error.strerror or error}")
+        # a write that fails on a full disk names no file; the output it was writing does
+        where = error.filename if error.filename is not None else _destination(args)
+        return _fail(args, (f"{where}: " if where else "") + str(error.strerror or error))
     except MemoryError:
-        return _fail(args.command, "out of memory; ask for fewer seeds, episodes or samples")
+        return _fail(args, "out of memory; ask for fewer seeds, episodes or samples")
+    except ImportError as error:  # torch's libraries fail to load under a small ulimit -v
+        return _fail(args, f"cannot load {error.name or 'a library'} ({_first_line(error)}); "
+                     "is memory limited (ulimit -v) or the installation broken?")
     except KeyboardInterrupt:
-        again = ("run the same command again to resume" if args.command in RESUMABLE
-                 else "finished files are complete, nothing is half-written")
-        print(f"oneshot {args.command}: interrupted; {again}", file=sys.stderr)
-        return 130
+        return _interrupted(args.command if args else None)
     if args.json:
         print(json_text(summary))
     return 0
 
 
-def _fail(command: str, message: str) -> int:
-    print(f"oneshot {command}: error: {message.strip().splitlines()[0]}", file=sys.stderr)
+@contextmanager
+def _interrupt_deferred() -> Iterator[None]:
+    """Ctrl-C held back until the block ends, then raised.  A KeyboardInterrupt raised
+    inside torch's C++ initialisation cannot pass through it: the process is terminated
+    (SIGABRT, 'pybind11::error_already_set'), with no line of ours."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield  # no signal handlers off the main thread; an ignored Ctrl-C stays ignored
+        return
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda *_: received.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
+
+
+def _interrupted(command: str | None) -> int:
+    """Say that Ctrl-C stopped ``command`` (None: before it was known); the exit status."""
+    if command is None:
+        print("oneshot: interrupted", file=sys.stderr)
+    else:
+        again = ("run the same command again to resume" if command in RESUMABLE
+                 else "finished files are complete, nothing is half-written")
+        print(f"oneshot {command}: interrupted; {again}", file=sys.stderr)
+    return 130
+
+
+def _destination(args: argparse.Namespace | None) -> str:
+    """What the command writes, for an error that names no file; empty if it writes nothing."""
+    outputs = [getattr(args, name, None) for name in ("out", "export_minari")]
+    return " or ".join(str(path) for path in outputs if path is not None)
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _fail(args: argparse.Namespace | None, message: str) -> int:
+    command = "oneshot" if args is None else f"oneshot {args.command}"
+    print(f"{command}: error: {_printable(message.strip())}", file=sys.stderr)
     return 2
+
+
+def _printable(text: str) -> str:
+    """``text`` on one line that any stream can print: control characters (a newline in a
+    path) escaped as ``repr`` escapes them, and a file name's undecodable bytes, which
+    Python holds as lone surrogates, as ``\\xNN``."""
+    return "".join(char if char.isprintable()
+                   else f"\\x{ord(char) - 0xDC00:02x}" if "\udc80" <= char <= "\udcff"
+                   else char.encode("unicode_escape").decode("ascii") for char in text)

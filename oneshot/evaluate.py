@@ -24,20 +24,16 @@ from oneshot.envs import make_vector_env
 from oneshot.errors import OneshotError
 from oneshot.policies import Policy
 
-EPISODES = 100
-"""The paper's number of evaluation episodes."""
-TEST_SEED = 1_000_000
-"""First reset seed of the test episodes, far from the seeds of any demonstration."""
-VALIDATION_SEED = 2_000_000
-"""First reset seed of the validation episodes, on which every choice is made."""
-MAX_EPISODES = 1_000
-"""Ten times the paper's count, more than any table needs.  The test episodes are
-therefore the starts TEST_SEED .. TEST_SEED + 999, the validation episodes
-VALIDATION_SEED .. VALIDATION_SEED + 999, and :func:`training_resets` keeps every
-training run off both."""
-MAX_ENVS = 1_000
-"""Environments one training run steps side by side: each run owns a block of this many
-reset seeds."""
+# the numbers of the protocol live in oneshot.protocol, light enough for the command line's
+# parser; the chapters and tests name them here, beside the episodes they seed
+from oneshot.protocol import (
+    EPISODES,
+    MAX_ENVS,
+    MAX_EPISODES,
+    TEST_SEED,
+    VALIDATION_SEED,
+)
+
 _MOVED = 2**32 * MAX_ENVS
 """Where a block that would meet the evaluation episodes goes: past the block of every
 seed a command accepts (below 2**32), and past every evaluation start."""
