@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -84,9 +85,10 @@ def test_the_parsers_choices_are_the_environments_the_book_studies():
 def interrupted(after: set[str], delay: float) -> None:
     """SIGINT ``delay`` seconds after the first of the modules ``after`` is imported; the run
     must end with one line and status 130."""
-    process = subprocess.Popen(  # a million episodes: still evaluating at the last moment
-        [sys.executable, "-X", "importtime", "-m", "oneshot", "evaluate", "--env",
-         "CartPole-v1", "--policy", "random", "--episodes", "1000000"],
+    out = tempfile.mkdtemp(prefix="oneshot-interrupted-")
+    process = subprocess.Popen(  # Pendulum's expert, 4e6 steps: still training at the last moment
+        [sys.executable, "-X", "importtime", "-m", "oneshot", "expert", "--env",
+         "Pendulum-v1", "--seed", "0", "--out", out],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = [process.stderr.readline()]
     while first[-1] and not imported(first[-1]) & after:
@@ -94,6 +96,7 @@ def interrupted(after: set[str], delay: float) -> None:
     time.sleep(delay)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
+    shutil.rmtree(out)
     err = "".join(line for line in [*first, *err.splitlines(True)]
                   if not line.startswith("import time:"))
     one_line(subprocess.CompletedProcess(process.args, process.returncode, "", err), 130,
