@@ -259,7 +259,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from oneshot import methods, sweeps
-    from oneshot.files import SETTING_ASIDE, set_aside
+    from oneshot.files import set_aside
     from oneshot.imitation import check_demonstrations
     from oneshot.symmetry import mirror
 
@@ -280,9 +280,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     start = time.perf_counter()
     with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
                       progress=True, command=args.command_line) as sweep:
-        if (args.out / SETTING_ASIDE).exists() and not args.overwrite:
-            raise OneshotError(f"{args.out / SETTING_ASIDE} holds a run an interrupted "
-                               "--overwrite was setting aside; pass --overwrite to finish")
+        _refuse_half_set_aside(args.out, args.overwrite)
         if (args.out / outputs[-1]).exists() and not args.overwrite:
             raise OneshotError(f"{args.out / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:
@@ -318,6 +316,15 @@ def _run_imitate(args: argparse.Namespace) -> dict:
     print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {samples} samples in "
           f"{seconds:.1f} s of training in {len(units)} unit(s){compiled}; policies in {args.out}")
     return summary
+
+
+def _refuse_half_set_aside(folder: Path, overwrite: bool) -> None:
+    """A run that an interrupted --overwrite was setting aside is finished by --overwrite alone."""
+    from oneshot.files import SETTING_ASIDE
+
+    if (folder / SETTING_ASIDE).exists() and not overwrite:
+        raise OneshotError(f"{folder / SETTING_ASIDE} holds a run an interrupted "
+                           "--overwrite was setting aside; pass --overwrite to finish")
 
 
 def _replaced(out: Path, units: list) -> list[str]:
@@ -603,10 +610,8 @@ def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterato
     from oneshot.files import SETTING_ASIDE, set_aside
 
     with claim_folder(folder):
+        _refuse_half_set_aside(folder, overwrite)
         pending, finished = (folder / SETTING_ASIDE).exists(), (folder / outputs[-1]).exists()
-        if pending and not overwrite:
-            raise OneshotError(f"{folder / SETTING_ASIDE} holds a run an interrupted "
-                               "--overwrite was setting aside; pass --overwrite to finish")
         if finished and not overwrite:
             raise OneshotError(f"{folder / outputs[-1]} exists; pass --overwrite to replace it")
         for name in outputs:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from oneshot.evaluate import MAX_EPISODES, TEST_SEED, VALIDATION_SEED
+from oneshot.evaluate import evaluation_starts
 
 CPUINFO = Path("/proc/cpuinfo")
 """Where Linux describes the CPU; elsewhere the CPU fields say "unknown"."""
@@ -119,5 +119,5 @@ def demonstration_record(command: str) -> dict:
 def evaluation_blocks() -> dict:
     """Every test and every validation episode the code can play, each block
     ``{"first": seed, "count": episodes}``."""
-    return {"test": {"first": TEST_SEED, "count": MAX_EPISODES},
-            "validation": {"first": VALIDATION_SEED, "count": MAX_EPISODES}}
+    return {name: {"first": starts.start, "count": len(starts)}
+            for name, starts in zip(("test", "validation"), evaluation_starts(), strict=True)}
