@@ -1,4 +1,4 @@
-"""``python -m oneshot``: see :mod:`oneshot.cli`."""
+"""``python -m oneshot``: see :mod:`oneshot.lab.cli`."""
 
 import io
 import sys
@@ -9,7 +9,7 @@ try:  # Ctrl-C while the command line itself loads, before any work: one line, s
     for _stream in (sys.stdout, sys.stderr):
         if isinstance(_stream, io.TextIOWrapper):
             _stream.reconfigure(errors="backslashreplace")
-    from oneshot.cli import main
+    from oneshot.lab.cli import main
 except KeyboardInterrupt:
     print("oneshot: interrupted", file=sys.stderr)
     sys.exit(130)

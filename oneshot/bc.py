@@ -10,29 +10,23 @@ discriminator's opinion.  It is the obvious baseline for a model that, like
 the paper's GAN, only ever sees the demonstration's states.
 
 As for the GAN, :func:`train_plain` is one seed written plainly and
-:func:`train` is K seeds at once, fast (``oneshot.batched``, ``oneshot.compiled``).
+:func:`train` is K seeds at once, fast (``oneshot.fast.batched``, ``oneshot.fast.compiled``).
 """
 
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import partial
 
 import torch
-from tqdm.auto import tqdm
 
-from oneshot.batched import Stack, adam, backward, forward, tanh
-from oneshot.compiled import COMPILE_FROM, Update
-from oneshot.envs import EnvSpaces, env_spaces, seed_everything
+from oneshot.envs import env_spaces, seed_everything
+from oneshot.generator import GeneratorPolicy, export_policy
 from oneshot.imitation import (
     Curves,
     Demonstrations,
     DemoTensors,
-    GeneratorPolicy,
     ImitationConfig,
     WindowBatches,
     check_demonstrations,
-    export_policy,
     initial_generator,
     prepare,
     with_settings,
@@ -64,7 +58,7 @@ class BCResult:
     seconds: float = 0.0
     """Wall time of training, compilation included."""
     compile_seconds: float = 0.0
-    """Of which compiling the update (``oneshot.compiled``); 0 when run eagerly."""
+    """Of which compiling the update (``oneshot.fast.compiled``); 0 when run eagerly."""
 
     def policy(self, k: int = 0) -> GeneratorPolicy:
         return export_policy(self.generators[k], self.data, self.config)
@@ -104,65 +98,3 @@ def train_plain(config: BCConfig, demos: Demonstrations, seed: int = 0) -> BCRes
                     time.perf_counter() - start)
 
 
-def train(config: BCConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
-          progress: bool = False, compile: bool | None = None, threads: int = 1) -> BCResult:
-    """:func:`train_plain` for K seeds at once, fast; seed k as ``train_plain`` would run it.
-
-    The update is :func:`fast_update`; ``compile`` and ``threads`` as for
-    ``oneshot.gan.train``.
-    """
-    check_demonstrations(demos, config.env_id, config.window)
-    spaces = env_spaces(config.env_id)
-    seeds = list(seeds)
-    seed_everything(seeds[0], threads)  # a fixed thread count: the same numbers on one machine
-    data = prepare(demos)
-    stack = Stack((spaces.obs_dim, *config.hidden, spaces.act_dim))
-    g = stack.stack([initial_generator(config, seed) for seed in seeds])
-    moments = torch.zeros(2, *g.shape)
-    update = Update(partial(fast_update, config, spaces, stack, data),
-                    config.samples >= COMPILE_FROM if compile is None else compile)
-    batches = [WindowBatches(config, demos, seed) for seed in seeds]
-    curves, totals, samples = Curves(config), torch.zeros(len(seeds)), 0
-    updates, pending = 0, 0  # updates so far; and since the last record
-    bar = tqdm(total=config.samples, desc=f"BC {config.env_id}", unit="sample",
-               unit_scale=True, disable=not progress)
-    start = time.perf_counter()
-    while samples < config.samples:
-        size = min(config.batch_size, config.samples - samples)
-        t = torch.stack([b.next(size) for b in batches])
-        step = torch.tensor(updates + 1, dtype=torch.float64)
-        g, moments, totals = update(g, moments, step, totals, t)
-        samples += size
-        updates, pending = updates + 1, pending + 1
-        if curves.due(samples):
-            curves.record(samples, loss=totals / pending)
-            totals, pending = torch.zeros_like(totals), 0
-        bar.update(size)
-    bar.close()
-    return BCResult(config, seeds, stack.state_dicts(g), data, curves.records, samples,
-                    time.perf_counter() - start, update.compile_seconds)
-
-
-def fast_update(config: BCConfig, spaces: EnvSpaces, stack: Stack, data: DemoTensors,
-                g: torch.Tensor, moments: torch.Tensor, step: torch.Tensor,
-                totals: torch.Tensor, t: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """One update of :func:`train_plain` for K seeds, the gradient by hand (appendix).
-
-    d/d raw of the cross-entropy is softmax(raw) - a_expert; of the squared
-    error, 2 (tanh(raw) - a_expert)(1 - tanh(raw)^2); both over B.  Returns
-    the new weights and moments, and ``totals`` plus this update's losses (K,).
-    """
-    s, expert = data.states[t], data.expert_actions[t]
-    G = stack.layers(g)
-    outputs = forward(G, s)
-    raw = outputs[-1]
-    if spaces.discrete:
-        loss = -(expert * torch.log_softmax(raw, -1)).sum(-1).mean(-1)
-        grad_raw = torch.softmax(raw, -1) * expert.sum(-1, keepdim=True) - expert
-    else:
-        actions = tanh(raw)
-        loss = ((actions - expert) ** 2).sum(-1).mean(-1)
-        grad_raw = 2 * (actions - expert) * (1 - actions ** 2)
-    grad, _ = backward(G, outputs, grad_raw / t.shape[1])
-    g, moments = adam(g, grad, moments, step, config.learning_rate)
-    return g, moments, totals + loss

@@ -29,9 +29,9 @@ import numpy as np
 from oneshot.envs import EnvSpaces, env_spaces, make_env
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluation_starts
-from oneshot.files import atomic_path
-from oneshot.inputs import open_archive, open_regular, parse_json
 from oneshot.policies import Policy
+from oneshot.storage.reading import open_archive, open_regular, parse_json
+from oneshot.storage.writing import atomic_path
 
 FORMAT_VERSION = 1
 _KEYS = {"format_version", "env_id", "seed", "observations", "actions", "rewards", "provenance"}
@@ -75,7 +75,7 @@ class Demonstration:
 
     def digest(self) -> str:
         """SHA-256 of the arrays: what a unit of work's key knows of its data
-        (``oneshot.sweeps``)."""
+        (``oneshot.lab.sweeps``)."""
         digest = hashlib.sha256()
         for array in (self.observations, self.actions, self.rewards):
             digest.update(np.ascontiguousarray(array).tobytes())

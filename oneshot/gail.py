@@ -48,7 +48,6 @@ import torch.nn.functional as F
 from torch import nn
 
 from oneshot import paper, trpo
-from oneshot.checkpoints import positive_sizes, read_checkpoint, save_checkpoint, without_retired
 from oneshot.envs import EnvSpaces, env_spaces
 from oneshot.errors import OneshotError, check_setting_types
 from oneshot.imitation import (
@@ -59,6 +58,12 @@ from oneshot.imitation import (
     prepare,
 )
 from oneshot.nets import mlp
+from oneshot.storage.checkpoints import (
+    positive_sizes,
+    read_checkpoint,
+    save_checkpoint,
+    without_retired,
+)
 from oneshot.trpo import TRPOConfig
 
 REWARDS = ("gail", "logit")

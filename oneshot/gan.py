@@ -36,7 +36,7 @@ Two trainers run this one algorithm.  :func:`train_plain` is one seed written
 the plain way, two ``nn.Sequential`` networks, ``torch.optim.Adam`` and
 autograd: chapter 4's listing.  :func:`train` is K seeds at once, fast: the
 same update with its gradients written out (:func:`fast_update`, on the
-stacked networks of ``oneshot.batched``), compiled by ``oneshot.compiled``
+stacked networks of ``oneshot.fast.batched``), compiled by ``oneshot.fast.compiled``
 for long runs; the tests hold it to the plain one within tolerances.  What
 the GAN shares with BC and GAIL (the demonstration as tensors, the windows,
 the trained G as a policy and its checkpoint) is in ``oneshot.imitation``;
@@ -44,31 +44,25 @@ this module holds the GAN's own parts.
 """
 
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import partial
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from tqdm.auto import tqdm
 
-from oneshot.batched import Stack, adam, backward, forward, tanh
-from oneshot.compiled import COMPILE_FROM, Update
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.errors import OneshotError
+from oneshot.generator import GeneratorPolicy, export_policy
 from oneshot.imitation import (
     Curves,
     Demonstrations,
     DemoTensors,
-    GeneratorPolicy,
     ImitationConfig,
     WindowBatches,
     check_demonstrations,
     discriminator_loss,
     encode_actions,
-    export_policy,
     initial_generator,
     prepare,
     with_settings,
@@ -83,7 +77,7 @@ DISCRETE_INPUTS = ("straight-through", "gumbel", "softmax")
 class GANConfig(ImitationConfig):
     """Every setting of one GAN run: the shared ones, and the two only a GAN has.
 
-    The defaults are the base of chapter 4's study (``oneshot.study.BASE``);
+    The defaults are the base of chapter 4's study (``oneshot.lab.study.BASE``);
     :func:`default_config` applies the study's choice for the environment.
     """
 
@@ -106,7 +100,7 @@ CHOSEN: dict[str, dict] = {
     "Hopper-v5": {"window": 100, "windows_per_update": 4},
 }
 """Per environment, the settings chapter 4's study chose on the validation episodes: the
-change of its best variant against the base (``oneshot.study.chosen_variant``; a test
+change of its best variant against the base (``oneshot.lab.study.chosen_variant``; a test
 holds this to the committed study).  Any other environment runs the base."""
 
 LITERAL = {"generator_loss": "saturating", "discrete_input": "softmax"}
@@ -175,7 +169,7 @@ class GANResult:
     seconds: float = 0.0
     """Wall time of training, compilation included."""
     compile_seconds: float = 0.0
-    """Of which compiling the update (``oneshot.compiled``); 0 when run eagerly."""
+    """Of which compiling the update (``oneshot.fast.compiled``); 0 when run eagerly."""
 
     def policy(self, k: int = 0, snapshot: int | None = None) -> GeneratorPolicy:
         """The deterministic policy of the k-th seed, at the end or at a snapshot."""
@@ -238,143 +232,6 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANR
                    d_generated=torch.sigmoid(generated_logits).mean())
     return GANResult(config, [seed], [G.state_dict()], [D.state_dict()], data, curves.records,
                      samples=samples, seconds=time.perf_counter() - start)
-
-
-def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
-          progress: bool = False, snapshots: int = 0, compile: bool | None = None,
-          threads: int = 1) -> GANResult:
-    """:func:`train_plain`'s algorithm for K seeds at once, fast (the appendix, "The fast trainer").
-
-    Seed k starts from the weights, and reads the windows and the noise, that
-    ``train_plain(config, demos, seeds[k])`` would; the update is
-    :func:`fast_update`, the plain one's arithmetic with the gradients written
-    out, for all K seeds in one call, compiled (``oneshot.compiled``) when
-    ``compile`` is true, or by default when the budget is at least
-    ``oneshot.compiled.COMPILE_FROM`` samples.  ``snapshots`` > 0 keeps that
-    many copies of the networks along training (chapter 4's animation of D).
-    ``threads``: torch's thread count.  Deterministic per seed on one machine
-    for one set of seeds and one thread count.
-    """
-    check_demonstrations(demos, config.env_id, config.window)
-    spaces = env_spaces(config.env_id)
-    seeds = list(seeds)
-    seed_everything(seeds[0], threads)  # a fixed thread count: the same numbers on one machine
-    data = prepare(demos)
-    networks = [initial_networks(config, data, seed) for seed in seeds]
-    g_stack = Stack((spaces.obs_dim, *config.hidden, spaces.act_dim))
-    d_stack = Stack((spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1))
-    g, d = g_stack.stack([G for G, _ in networks]), d_stack.stack([D for _, D in networks])
-    g_moments, d_moments = torch.zeros(2, *g.shape), torch.zeros(2, *d.shape)
-    update = Update(partial(fast_update, config, spaces, g_stack, d_stack, data),
-                    config.samples >= COMPILE_FROM if compile is None else compile)
-    batches = [WindowBatches(config, demos, seed) for seed in seeds]
-    noise = [torch.Generator().manual_seed(seed) for seed in seeds]
-    gumbel = spaces.discrete and config.discrete_input == "gumbel"
-    result = GANResult(config, seeds, [], [], data)
-    curves, totals = Curves(config), torch.zeros(4, len(seeds))
-    updates, pending = 0, 0  # updates so far; and since the last record
-    snapshot_every, next_snapshot = (config.samples // snapshots if snapshots else 0), 0
-    bar = tqdm(total=config.samples, desc=f"GAN {config.env_id}", unit="sample",
-               unit_scale=True, disable=not progress)
-    start = time.perf_counter()
-    while result.samples < config.samples:
-        if snapshot_every and result.samples >= next_snapshot:
-            result.snapshots.append(_snapshot(result.samples, g_stack, g, d_stack, d))
-            next_snapshot += snapshot_every
-        size = min(config.batch_size, config.samples - result.samples)
-        t = torch.stack([b.next(size) for b in batches])  # (K, B): each seed's own windows
-        uniform = (torch.stack([torch.rand((size, spaces.act_dim), generator=n) for n in noise])
-                   if gumbel else torch.zeros(()))
-        step = torch.tensor(updates + 1, dtype=torch.float64)
-        g, d, g_moments, d_moments, totals = update(g, d, g_moments, d_moments, step, totals,
-                                                    t, uniform)
-        result.samples += size
-        updates, pending = updates + 1, pending + 1
-        if curves.due(result.samples):  # the loss records are read only here
-            curves.record(result.samples, **dict(zip(CURVE_NAMES, totals / pending, strict=True)))
-            totals, pending = torch.zeros_like(totals), 0
-        bar.update(size)
-    bar.close()
-    result.seconds, result.compile_seconds = time.perf_counter() - start, update.compile_seconds
-    if snapshots:
-        result.snapshots.append(_snapshot(result.samples, g_stack, g, d_stack, d))
-    result.generators, result.discriminators = g_stack.state_dicts(g), d_stack.state_dicts(d)
-    result.curves = curves.records
-    return result
-
-
-CURVE_NAMES = ("d_loss", "g_loss", "d_expert", "d_generated")
-
-
-def fast_update(config: GANConfig, spaces: EnvSpaces, g_stack: Stack, d_stack: Stack,
-                data: DemoTensors, g: torch.Tensor, d: torch.Tensor, g_moments: torch.Tensor,
-                d_moments: torch.Tensor, step: torch.Tensor, totals: torch.Tensor,
-                t: torch.Tensor, uniform: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """One update of :func:`train_plain` for K seeds, gradients by hand (appendix).
-
-    ``g`` and ``d`` are the K generators and discriminators (``oneshot.batched.Stack``),
-    the moments their Adam states, ``t`` (K, B) the timesteps of each seed's
-    batch and ``uniform`` its Gumbel noise.  Returns the new weights and
-    moments, and ``totals`` plus this update's (D loss, G loss, mean D on the
-    expert's pairs, mean D on G's), each (K,).  Pure: no input is modified.
-    """
-    s, a_expert = data.states[t], data.expert_actions[t]
-    size = t.shape[1]
-    G = g_stack.layers(g)
-    g_outputs = forward(G, s)
-    a_generated, saved = _squash(g_outputs[-1], uniform, spaces, config.discrete_input)
-
-    # D's step, eq. 4.3: d/dz softplus(-z) = -sigmoid(-z), d/dz softplus(z) = sigmoid(z)
-    D = d_stack.layers(d)
-    pairs = torch.cat([torch.cat([s, a_expert], -1), torch.cat([s, a_generated], -1)], dim=1)
-    d_outputs = forward(D, pairs)
-    expert_logits, generated_logits = d_outputs[-1].split(size, dim=1)
-    d_loss = discriminator_loss(expert_logits, generated_logits)
-    grad_logits = torch.cat([-torch.sigmoid(-expert_logits), torch.sigmoid(generated_logits)],
-                            dim=1) / size
-    d_grad, _ = backward(D, d_outputs, grad_logits)
-    d, d_moments = adam(d, d_grad, d_moments, step, config.learning_rate)
-
-    # G's step, eq. 4.6, through the updated D to its action input, then through G
-    D = d_stack.layers(d)
-    outputs = forward(D, torch.cat([s, a_generated], -1))
-    logits = outputs[-1]
-    g_loss = generator_loss(logits, config.generator_loss)
-    sign = 1 if config.generator_loss == "saturating" else -1
-    _, grad_pairs = backward(D, outputs, -torch.sigmoid(sign * logits) / size, weights=False)
-    grad_raw = _squash_backward(grad_pairs[..., spaces.obs_dim:], saved, spaces)
-    g_grad, _ = backward(G, g_outputs, grad_raw)
-    g, g_moments = adam(g, g_grad, g_moments, step, config.learning_rate)
-    records = torch.stack([d_loss, g_loss, torch.sigmoid(expert_logits).mean(dim=(1, 2)),
-                           torch.sigmoid(generated_logits).mean(dim=(1, 2))])
-    return g, d, g_moments, d_moments, totals + records
-
-
-def _squash(raw: torch.Tensor, uniform: torch.Tensor, spaces: EnvSpaces, discrete_input: str
-            ) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`generated_actions` for pre-drawn noise, and what its backward pass needs."""
-    if not spaces.discrete:
-        actions = tanh(raw)
-        return actions, actions
-    logits = gumbel_perturbed(raw, uniform) if discrete_input == "gumbel" else raw
-    probabilities = torch.softmax(logits, dim=-1)
-    if discrete_input == "softmax":
-        return probabilities, probabilities
-    return F.one_hot(probabilities.argmax(-1), spaces.act_dim).to(raw.dtype), probabilities
-
-
-def _squash_backward(grad_actions: torch.Tensor, saved: torch.Tensor, spaces: EnvSpaces
-                     ) -> torch.Tensor:
-    """d loss / d raw output of G: through tanh, or through the softmax (straight-through too)."""
-    if not spaces.discrete:
-        return grad_actions * (1 - saved ** 2)
-    return saved * (grad_actions - (grad_actions * saved).sum(-1, keepdim=True))
-
-
-def _snapshot(samples: int, g_stack: Stack, g: torch.Tensor, d_stack: Stack, d: torch.Tensor
-              ) -> dict:
-    return {"samples": samples, "generator": g_stack.state_dicts(g),
-            "discriminator": d_stack.state_dicts(d)}
 
 
 def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, env_id: str,

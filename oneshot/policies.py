@@ -5,7 +5,7 @@ to a batch of actions: shape ``(N,)`` integers for a ``Discrete`` space,
 ``(N, act_dim)`` floats for a ``Box``.  Batching lets evaluation run 100
 episodes side by side in one vector environment (chapter 1).
 
-``oneshot.methods.load_policy`` turns the names the command line accepts
+``oneshot.lab.methods.load_policy`` turns the names the command line accepts
 (``random``, ``expert``, or a checkpoint file) into such a callable.
 """
 

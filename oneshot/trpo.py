@@ -31,17 +31,17 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from oneshot.checkpoints import (
+from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
+from oneshot.errors import OneshotError, check_setting_types
+from oneshot.evaluate import MAX_ENVS, training_resets
+from oneshot.nets import mlp
+from oneshot.storage.checkpoints import (
     build_checked,
     positive_sizes,
     read_checkpoint,
     save_checkpoint,
     without_retired,
 )
-from oneshot.envs import EnvSpaces, env_spaces, make_vector_env, seed_everything
-from oneshot.errors import OneshotError, check_setting_types
-from oneshot.evaluate import MAX_ENVS, training_resets
-from oneshot.nets import mlp
 
 # --- hyperparameters -----------------------------------------------------------
 
@@ -531,7 +531,7 @@ def save_expert(result: TRPOResult, path: str | Path, provenance: dict) -> None:
 
 ADDED_SETTINGS = {"scale_rewards": False}
 """Settings added after results were recorded, each at the value that behaves as the code did
-before: a unit of work's key (``oneshot.methods.learner_config``) leaves them out at that
+before: a unit of work's key (``oneshot.lab.methods.learner_config``) leaves them out at that
 value, so a record made before the setting existed still matches its unit."""
 
 RETIRED_SETTINGS = {"fisher_fraction": 1.0}

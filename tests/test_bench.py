@@ -1,6 +1,6 @@
 """The benchmark against sb3-contrib's TRPO, at a size a test affords."""
 
-from oneshot import bench, cli
+from oneshot.lab import bench, cli
 
 
 def test_the_reference_benchmark_times_both_trainers_on_the_same_budget(capsys):

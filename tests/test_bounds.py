@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import shipped
 from oneshot.demos import MAX_PROVENANCE, Demonstration
 from oneshot.errors import OneshotError
+from oneshot.lab import shipped
 
 CARTPOLE = shipped.expert_dir("CartPole-v1") / "expert.pt"
 CAP = 3 * 2**29

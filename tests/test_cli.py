@@ -6,8 +6,9 @@ import sys
 
 import pytest
 
-from oneshot import cli
-from oneshot.cli import build_parser
+from oneshot.fast import gan as fast_gan
+from oneshot.lab import cli
+from oneshot.lab.cli import build_parser
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
@@ -147,9 +148,10 @@ def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
 def test_imitate_trains_a_batch_of_seeds_per_core_and_saves_each_seeds_policy(tmp_path):
     import torch
 
-    from oneshot import gan, imitation, shipped
+    from oneshot import gan, generator
     from oneshot.demos import Demonstration
-    from oneshot.provenance import cores
+    from oneshot.lab import shipped
+    from oneshot.lab.provenance import cores
 
     out = tmp_path / "gan"
     result = run("imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "3", "--seed",
@@ -169,9 +171,9 @@ def test_imitate_trains_a_batch_of_seeds_per_core_and_saves_each_seeds_policy(tm
     # each unit's seeds, on one thread as each unit trains: the same numbers exactly
     groups = [[3, 4], [5]] if cores() >= 2 else [[3, 4, 5]]
     for group in groups:
-        trained = gan.train(config, demo, group, threads=1)
+        trained = fast_gan.train(config, demo, group, threads=1)
         for k, seed in enumerate(group):
-            saved = imitation.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
+            saved = generator.load_policy(out / f"policy_seed{seed}.pt", "CartPole-v1")
             with torch.no_grad():
                 assert torch.equal(saved.generator(states), trained.policy(k).generator(states))
     again = ["imitate", "--env", "CartPole-v1", "--samples", "2000", "--seeds", "3", "--seed", "3",

@@ -1,4 +1,4 @@
-"""Demonstrations in Minari's format (oneshot.datasets): written, read back, and refused.
+"""Demonstrations in Minari's format (oneshot.lab.datasets): written, read back, and refused.
 
 Every dataset here is built offline in a temporary folder; nothing is downloaded.
 """
@@ -10,10 +10,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from oneshot import cli
-from oneshot.datasets import dataset_id, export_minari, load_minari
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
+from oneshot.lab import cli
+from oneshot.lab.datasets import dataset_id, export_minari, load_minari
 from tests.conftest import lean_policy
 
 

@@ -20,11 +20,13 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import cli, files, reproduce, shipped, study, trpo
-from oneshot.checkpoints import save_checkpoint
+from oneshot import trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
-from oneshot.files import claim_folder, json_text, write_json
+from oneshot.lab import cli, reproduce, shipped, study
+from oneshot.storage import writing
+from oneshot.storage.checkpoints import save_checkpoint
+from oneshot.storage.writing import claim_folder, json_text, write_json
 
 CARTPOLE = shipped.expert_dir("CartPole-v1") / "expert.pt"
 
@@ -79,20 +81,20 @@ def test_two_concurrent_command_lines_give_one_run_and_one_refusal(tmp_path):
     command = [sys.executable, "-m", "oneshot", "imitate", "--env", "Pendulum-v1", "--seed", "0",
                "--samples", "400000", "--out", out]
     first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    while not (tmp_path / "R" / files.LOCK_NAME).exists() and first.poll() is None:
+    while not (tmp_path / "R" / writing.LOCK_NAME).exists() and first.poll() is None:
         time.sleep(0.05)
     time.sleep(0.5)
-    assert f"{first.pid}" in (tmp_path / "R" / files.LOCK_NAME).read_text()
+    assert f"{first.pid}" in (tmp_path / "R" / writing.LOCK_NAME).read_text()
     second = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert first.wait(timeout=300) == 0, first.stderr.read()
     assert second.returncode == 2 and f"pid {first.pid}" in second.stderr, second.stderr
     assert len(second.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "R" / files.LOCK_NAME).exists(), "the claim ends with the run"
+    assert not (tmp_path / "R" / writing.LOCK_NAME).exists(), "the claim ends with the run"
 
 
 def test_a_claim_left_by_a_killed_run_does_not_block(tmp_path):
     holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from oneshot.files import claim_folder\n"
+        "import sys, time; from oneshot.storage.writing import claim_folder\n"
         f"with claim_folder({str(tmp_path)!r}):\n"
         "    print('held', flush=True); time.sleep(60)")], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"
@@ -134,7 +136,7 @@ def test_a_full_or_read_only_disk_is_one_line(capsys, monkeypatch, tmp_path, fai
     def fsync(descriptor):
         raise failure
 
-    monkeypatch.setattr(files.os, "fsync", fsync)
+    monkeypatch.setattr(writing.os, "fsync", fsync)
     line = fails(capsys, "demo", "--env", "CartPole-v1", "--seed", "3", "--out",
                  str(tmp_path / "d.npz"), words=failure.strerror)
     assert "Errno" not in line
@@ -303,7 +305,7 @@ def test_a_child_process_dies_with_its_killed_parent(tmp_path):
     pid_file = tmp_path / "child.pid"
     parent = subprocess.Popen([sys.executable, "-c", (
         "import subprocess, sys, time\n"
-        "from oneshot.sweeps import die_with_parent\n"
+        "from oneshot.lab.sweeps import die_with_parent\n"
         "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'],\n"
         "                         preexec_fn=die_with_parent)\n"
         f"open({str(pid_file)!r}, 'w').write(str(child.pid))\n"
@@ -431,17 +433,17 @@ def test_a_symlinked_lock_file_is_never_written_through(capsys, tmp_path):
     victim.write_text("keep")
     out = tmp_path / "out"
     out.mkdir()
-    (out / files.LOCK_NAME).symlink_to(victim)
+    (out / writing.LOCK_NAME).symlink_to(victim)
     fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--samples", "400",
           "--out", str(out), words="cannot be a lock file")
-    assert victim.read_text() == "keep" and (out / files.LOCK_NAME).is_symlink()
+    assert victim.read_text() == "keep" and (out / writing.LOCK_NAME).is_symlink()
 
 
 def test_an_output_that_cannot_be_replaced_is_found_before_training(capsys, monkeypatch,
                                                                      tmp_path):
-    from oneshot import gan
+    from oneshot.fast import gan as fast_gan
 
-    monkeypatch.setattr(gan, "train", lambda *a, **k: pytest.fail("trained before failing"))
+    monkeypatch.setattr(fast_gan, "train", lambda *a, **k: pytest.fail("trained before failing"))
     out = tmp_path / "out"
     out.mkdir()
     (out / "policy_seed1.pt").symlink_to(tmp_path / "elsewhere.pt")

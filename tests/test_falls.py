@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from oneshot import falls, shipped
+from oneshot import falls
 from oneshot.demos import Demonstration
 from oneshot.envs import make_env
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, evaluate
+from oneshot.lab import shipped
 from oneshot.policies import RandomPolicy
 
 HOPPER = "Hopper-v5"

@@ -9,8 +9,11 @@ import torch._dynamo
 import torch._inductor.config
 from torch import nn
 
-from oneshot import batched, bc, gan
-from oneshot.compiled import Update
+from oneshot import bc, gan
+from oneshot.fast import batched
+from oneshot.fast import bc as fast_bc
+from oneshot.fast import gan as fast_gan
+from oneshot.fast.compiled import Update
 from oneshot.nets import mlp
 
 
@@ -97,7 +100,7 @@ def test_the_compiled_update_follows_the_plain_trainer(compiler, cartpole_demo, 
     """One compilation per environment (tens of seconds cold): Gumbel CartPole, and Pendulum."""
     for demo in (cartpole_demo, pendulum_demo):
         config = gan.default_config(demo.env_id, samples=4_037, window=10, windows_per_update=4)
-        fast = gan.train(config, demo, [3, 4], compile=True)
+        fast = fast_gan.train(config, demo, [3, 4], compile=True)
         plain = gan.train_plain(config, demo, seed=4)
         assert fast.compile_seconds > 0  # it did compile, here or from inductor's cache
         for name in ("generators", "discriminators"):
@@ -108,7 +111,7 @@ def test_the_compiled_update_follows_the_plain_trainer(compiler, cartpole_demo, 
 
 def test_compiled_bc_follows_the_plain_one(compiler, pendulum_demo):
     config = bc.default_config("Pendulum-v1", samples=4_037, window=10, windows_per_update=4)
-    fast = bc.train(config, pendulum_demo, [5, 6], compile=True)
+    fast = fast_bc.train(config, pendulum_demo, [5, 6], compile=True)
     assert fast.compile_seconds > 0
     assert _max_difference(bc.train_plain(config, pendulum_demo, 5).generators[0],
                            fast.generators[0]) < 1e-5
@@ -119,11 +122,11 @@ def test_without_a_compiler_training_falls_back_to_eager_with_one_line(
     torch._dynamo.reset()  # no compiled code of an earlier test may be reused
     monkeypatch.setattr(torch._inductor.config.cpp, "cxx", ("/nonexistent/g++",))
     config = gan.default_config("CartPole-v1", samples=2_037, window=10, windows_per_update=4)
-    fallen = gan.train(config, cartpole_demo, [0], compile=True)
-    again = gan.train(config, cartpole_demo, [0], compile=True)
+    fallen = fast_gan.train(config, cartpole_demo, [0], compile=True)
+    again = fast_gan.train(config, cartpole_demo, [0], compile=True)
     lines = [line for line in capfd.readouterr().err.splitlines() if line.startswith("oneshot:")]
     assert len(lines) == 1 and "training eagerly" in lines[0] and "C++ compiler" in lines[0]
-    eager = gan.train(config, cartpole_demo, [0], compile=False)
+    eager = fast_gan.train(config, cartpole_demo, [0], compile=False)
     for result in (fallen, again):
         assert result.compile_seconds == 0
         assert _max_difference(result.generators[0], eager.generators[0]) == 0
@@ -141,7 +144,7 @@ def test_a_failing_update_still_fails_after_the_fallback():
 
 def test_two_threads_repeat_exactly(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=4_000)
-    first, second = (gan.train(config, cartpole_demo, [1, 2], threads=2) for _ in range(2))
+    first, second = (fast_gan.train(config, cartpole_demo, [1, 2], threads=2) for _ in range(2))
     assert first.curves == second.curves
     assert _max_difference(first.generators[1], second.generators[1]) == 0
     torch.set_num_threads(1)

@@ -3,12 +3,13 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import gail, shipped, trpo
-from oneshot.checkpoints import save_checkpoint
+from oneshot import gail, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
+from oneshot.lab import shipped
 from oneshot.policies import RandomPolicy
+from oneshot.storage.checkpoints import save_checkpoint
 
 ENV = "CartPole-v1"
 
@@ -196,7 +197,8 @@ def test_a_checkpoint_of_a_retired_gail_setting_loads_only_at_its_old_default(sa
 
 
 def test_the_committed_gail_policies_still_load():
-    from oneshot import reproduce, results_dir
+    from oneshot import results_dir
+    from oneshot.lab import reproduce
 
     for env_id in ("CartPole-v1", "Pendulum-v1"):
         for seed in reproduce.training_seeds(reproduce.FULL):

@@ -4,18 +4,20 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import bc, gan, imitation
+from oneshot import bc, gan, generator, imitation
 from oneshot.demos import record_demonstration
 from oneshot.envs import env_spaces
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
-from oneshot.methods import load_policy
+from oneshot.fast import bc as fast_bc
+from oneshot.fast import gan as fast_gan
+from oneshot.lab.methods import load_policy
 from oneshot.policies import RandomPolicy
 
 
 def test_generator_and_discriminator_have_the_papers_shapes(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=100)
-    for result in (gan.train(config, cartpole_demo, [0]), gan.train_plain(config, cartpole_demo)):
+    for result in (fast_gan.train(config, cartpole_demo, [0]), gan.train_plain(config, cartpole_demo)):
         shapes = [tuple(result.generators[0][f"{i}.weight"].shape) for i in (0, 2, 4)]
         assert shapes == [(32, 4), (32, 32), (2, 32)]
         shapes = [tuple(result.discriminators[0][f"{i}.weight"].shape) for i in (0, 2, 4)]
@@ -73,9 +75,9 @@ def test_the_saturating_loss_vanishes_where_the_discriminator_rejects():
 
 def test_samples_are_honoured_exactly(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=1_000, window=20, windows_per_update=3)
-    result = gan.train(config, cartpole_demo, [0])
+    result = fast_gan.train(config, cartpole_demo, [0])
     assert result.samples == 1_000 and result.curves[-1]["samples"] == 1_000
-    assert bc.train(config, cartpole_demo, [0]).samples == 1_000
+    assert fast_bc.train(config, cartpole_demo, [0]).samples == 1_000
 
 
 def _max_difference(first: dict, second: dict) -> float:
@@ -93,7 +95,7 @@ def test_the_batched_trainer_follows_the_plain_one_over_100_updates(
         config = gan.default_config(demo.env_id, samples=samples, window=window,
                                     windows_per_update=per_update, records=100,
                                     discrete_input=discrete_input, generator_loss=loss)
-        batched = gan.train(config, demo, [3, 4, 5])
+        batched = fast_gan.train(config, demo, [3, 4, 5])
         plain = gan.train_plain(config, demo, seed=4)
         assert len(plain.curves) == len(batched.curves) == -(-samples // config.batch_size)
         for plain_point, batched_point in zip(plain.curves, batched.curves, strict=True):
@@ -102,7 +104,7 @@ def test_the_batched_trainer_follows_the_plain_one_over_100_updates(
                 assert plain_point[key][0] == pytest.approx(batched_point[key][1], abs=1e-5)
         for name in ("generators", "discriminators"):
             assert _max_difference(getattr(plain, name)[0], getattr(batched, name)[1]) < 1e-5
-        cloned, alone = bc.train(config, demo, [3, 4, 5]), bc.train_plain(config, demo, seed=5)
+        cloned, alone = fast_bc.train(config, demo, [3, 4, 5]), bc.train_plain(config, demo, seed=5)
         assert _max_difference(alone.generators[0], cloned.generators[2]) < 1e-5
         for plain_point, batched_point in zip(alone.curves, cloned.curves, strict=True):
             assert plain_point["loss"][0] == pytest.approx(batched_point["loss"][2], abs=1e-5)
@@ -111,7 +113,7 @@ def test_the_batched_trainer_follows_the_plain_one_over_100_updates(
 def test_the_tolerance_above_catches_a_trainer_that_differs(cartpole_demo):
     """The comparison can fail: one step of another learning rate is caught at once."""
     config = gan.default_config("CartPole-v1", samples=4_000, window=10, windows_per_update=4)
-    batched = gan.train(config, cartpole_demo, [0])
+    batched = fast_gan.train(config, cartpole_demo, [0])
     plain = gan.train_plain(replace(config, learning_rate=3.3e-4), cartpole_demo, seed=0)
     assert _max_difference(plain.generators[0], batched.generators[0]) > 1e-5
 
@@ -119,7 +121,7 @@ def test_the_tolerance_above_catches_a_trainer_that_differs(cartpole_demo):
 def test_both_trainers_score_alike_over_five_seeds(cartpole_demo):
     """At a modest budget the two trainers' policies are draws of one process."""
     config = gan.default_config("CartPole-v1", samples=200_000)
-    batched = gan.train(config, cartpole_demo, range(5))
+    batched = fast_gan.train(config, cartpole_demo, range(5))
     scores = {"batched": [evaluate("CartPole-v1", batched.policy(k), episodes=20).mean
                           for k in range(5)],
               "plain": [evaluate("CartPole-v1", gan.train_plain(config, cartpole_demo, k).policy(),
@@ -134,9 +136,9 @@ def test_both_trainers_score_alike_over_five_seeds(cartpole_demo):
 def test_one_seed_repeats_exactly_on_one_machine(cartpole_demo, pendulum_demo):
     for demo in (cartpole_demo, pendulum_demo):
         config = gan.default_config(demo.env_id, samples=2_000)
-        for first, second in ((gan.train(config, demo, [1, 2]), gan.train(config, demo, [1, 2])),
+        for first, second in ((fast_gan.train(config, demo, [1, 2]), fast_gan.train(config, demo, [1, 2])),
                               (gan.train_plain(config, demo, 2), gan.train_plain(config, demo, 2)),
-                              (bc.train(config, demo, [1, 2]), bc.train(config, demo, [1, 2]))):
+                              (fast_bc.train(config, demo, [1, 2]), fast_bc.train(config, demo, [1, 2]))):
             assert first.curves == second.curves
             for a, b in zip(first.generators, second.generators, strict=True):
                 assert all(torch.equal(a[name], b[name]) for name in a)
@@ -144,9 +146,9 @@ def test_one_seed_repeats_exactly_on_one_machine(cartpole_demo, pendulum_demo):
 
 def test_a_demonstration_of_another_env_or_a_window_too_long(cartpole_demo, pendulum_demo):
     with pytest.raises(OneshotError, match="is for Pendulum-v1, not CartPole-v1"):
-        gan.train(gan.default_config("CartPole-v1"), pendulum_demo)
+        fast_gan.train(gan.default_config("CartPole-v1"), pendulum_demo)
     with pytest.raises(OneshotError, match="longer than the demonstration"):
-        gan.train(gan.default_config("Pendulum-v1", window=201), pendulum_demo)
+        fast_gan.train(gan.default_config("Pendulum-v1", window=201), pendulum_demo)
     with pytest.raises(OneshotError, match="window must be a positive integer"):
         gan.default_config("Pendulum-v1", window=0)
     with pytest.raises(OneshotError, match="generator_loss"):
@@ -155,27 +157,27 @@ def test_a_demonstration_of_another_env_or_a_window_too_long(cartpole_demo, pend
 
 def test_a_short_seeded_run_on_cartpole_beats_random_by_a_wide_margin(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=300_000)
-    result = gan.train(config, cartpole_demo, [0])
+    result = fast_gan.train(config, cartpole_demo, [0])
     random_mean = evaluate("CartPole-v1", RandomPolicy("CartPole-v1")).mean
     assert evaluate("CartPole-v1", result.policy(0)).mean > 3 * random_mean
 
 
 def test_behavioural_cloning_fits_the_demonstration(cartpole_demo):
-    result = bc.train(bc.default_config("CartPole-v1", samples=1_000_000), cartpole_demo, [0])
+    result = fast_bc.train(bc.default_config("CartPole-v1", samples=1_000_000), cartpole_demo, [0])
     agreement = (result.policy(0)(cartpole_demo.observations) == cartpole_demo.actions).mean()
     assert agreement > 0.95
 
 
 def test_box_policies_stay_inside_the_bounds(pendulum_demo):
-    result = gan.train(gan.default_config("Pendulum-v1", samples=2_000), pendulum_demo, [0])
+    result = fast_gan.train(gan.default_config("Pendulum-v1", samples=2_000), pendulum_demo, [0])
     actions = result.policy(0)(np.random.default_rng(0).normal(size=(500, 3)).astype(np.float32))
     assert actions.shape == (500, 1) and np.all(np.abs(actions) <= 2.0)
 
 
 def test_saved_policies_round_trip_through_the_policy_loader(tmp_path, pendulum_demo):
-    result = gan.train(gan.default_config("Pendulum-v1", samples=2_000), pendulum_demo, [0])
+    result = fast_gan.train(gan.default_config("Pendulum-v1", samples=2_000), pendulum_demo, [0])
     path = tmp_path / "policy.pt"
-    imitation.save_policies(result, "gan", [path], {"command": "test"})
+    generator.save_policies(result, "gan", [path], {"command": "test"})
     loaded = load_policy(str(path), "Pendulum-v1")
     states = pendulum_demo.observations
     np.testing.assert_array_equal(loaded(states), result.policy(0)(states))
@@ -186,6 +188,6 @@ def test_saved_policies_round_trip_through_the_policy_loader(tmp_path, pendulum_
 def test_record_then_imitate_is_deterministic():
     demo = record_demonstration("Pendulum-v1", RandomPolicy("Pendulum-v1", 1), seed=1)
     config = gan.default_config("Pendulum-v1", samples=1_000)
-    first = gan.train(config, demo, [0]).policy(0)(demo.observations)
-    second = gan.train(config, demo, [0]).policy(0)(demo.observations)
+    first = fast_gan.train(config, demo, [0]).policy(0)(demo.observations)
+    second = fast_gan.train(config, demo, [0]).policy(0)(demo.observations)
     np.testing.assert_array_equal(first, second)

@@ -11,9 +11,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from oneshot import cli, reproduce, shipped, trpo
+from oneshot import trpo
 from oneshot.demos import Demonstration
 from oneshot.evaluate import TEST_SEED, VALIDATION_SEED, evaluate
+from oneshot.lab import cli, reproduce, shipped
 
 HOPPER = "Hopper-v5"
 EXPERT_TARGET = 3_500.0  # the bar; rl-baselines3-zoo's TRPO reaches 3,673 on Hopper-v3

@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import gan, methods, shipped
+from oneshot import gan
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
+from oneshot.fast import gan as fast_gan
+from oneshot.lab import methods, shipped
 from oneshot.policies import RandomPolicy
 from oneshot.symmetry import augment, mirror
 
@@ -22,7 +24,7 @@ def test_imitate_trains_saves_and_records_the_method(demo, tmp_path):
     paths = [tmp_path / "a.pt", tmp_path / "b.pt"]
     result = methods.imitate("gan+mirror", ENV, [demo], [3, 4], {"samples": 2_000}, paths,
                              {"command": "test"})
-    alone = gan.train(gan.default_config(ENV, samples=2_000),
+    alone = fast_gan.train(gan.default_config(ENV, samples=2_000),
                       augment([demo], mirror(ENV)), [3, 4])
     for k, path in enumerate(paths):
         record = torch.load(path, weights_only=True)

@@ -1,4 +1,4 @@
-"""A crafted Minari dataset never runs code, nor makes what it names (oneshot.datasets).
+"""A crafted Minari dataset never runs code, nor makes what it names (oneshot.lab.datasets).
 
 Every dataset here starts as a valid export of a CartPole demonstration and is then
 crafted as an attacker would craft it: an entry point that runs a shell command, a
@@ -20,9 +20,9 @@ import h5py
 import numpy as np
 import pytest
 
-from oneshot import cli
-from oneshot.datasets import MAX_METADATA_BYTES, export_minari, load_minari
 from oneshot.errors import OneshotError
+from oneshot.lab import cli
+from oneshot.lab.datasets import MAX_METADATA_BYTES, export_minari, load_minari
 from tests.test_failures import fails
 
 ENV = "CartPole-v1"

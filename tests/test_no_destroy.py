@@ -18,8 +18,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from oneshot import cli, files
 from oneshot.demos import Demonstration
+from oneshot.lab import cli
+from oneshot.storage import writing
 from tests.test_failures import fails
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -150,7 +151,7 @@ def test_demo_whose_fsync_fails_names_the_file(capsys, monkeypatch, tmp_path):
     def fsync(descriptor):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(files.os, "fsync", fsync)
+    monkeypatch.setattr(writing.os, "fsync", fsync)
     out = tmp_path / "demo.npz"
     fails(capsys, "demo", "--env", "CartPole-v1", "--seed", "3", "--out", str(out),
           words=f"{out}: No space left on device")
@@ -165,10 +166,10 @@ def test_a_hard_linked_lock_file_is_refused_and_its_other_file_untouched(capsys,
     victim.write_text("keep")
     out = tmp_path / "out"
     out.mkdir()
-    os.link(victim, out / files.LOCK_NAME)
+    os.link(victim, out / writing.LOCK_NAME)
     fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--samples", "400",
           "--out", str(out), words="is a hard link of another file")
-    assert victim.read_text() == "keep" and (out / files.LOCK_NAME).read_text() == "keep"
+    assert victim.read_text() == "keep" and (out / writing.LOCK_NAME).read_text() == "keep"
     assert not (out / "units").exists(), "refused before any work"
 
 
@@ -202,7 +203,7 @@ def test_an_expert_overwrite_failing_half_way_leaves_no_old_summary_beside_new_f
 
 KILLED_AFTER_ITS_FIRST_UNIT = (
     "import os, signal, sys\n"
-    "from oneshot import cli, sweeps\n"
+    "from oneshot.lab import cli, sweeps\n"
     "write = sweeps.Sweep._write\n"
     "def write_then_die(self, unit, finished):\n"
     "    write(self, unit, finished)\n"
@@ -262,15 +263,15 @@ def test_a_set_aside_killed_half_way_is_finished_by_overwrite_and_refused_withou
             "2000", "--out", str(out)]
     assert cli.main(argv) == 0, capsys.readouterr().err
     old = {path.name: path.read_bytes() for path in (out / "units").glob("*.json")}
-    (out / files.SETTING_ASIDE).mkdir()  # killed after moving the summary, its first step
-    (out / "summary.json").rename(out / files.SETTING_ASIDE / "summary.json")
-    fails(capsys, *argv, words=f"{out / files.SETTING_ASIDE} holds a run an interrupted "
+    (out / writing.SETTING_ASIDE).mkdir()  # killed after moving the summary, its first step
+    (out / "summary.json").rename(out / writing.SETTING_ASIDE / "summary.json")
+    fails(capsys, *argv, words=f"{out / writing.SETTING_ASIDE} holds a run an interrupted "
           "--overwrite was setting aside")
     assert sorted(old) == sorted(path.name for path in (out / "units").glob("*.json"))
     # the same settings: the finished run is still replaced whole, not resumed
     assert cli.main([*argv, "--overwrite"]) == 0, capsys.readouterr().err
     replaced = out / ".replaced-1"
-    assert not (out / files.SETTING_ASIDE).exists() and one_run(replaced) == 2000
+    assert not (out / writing.SETTING_ASIDE).exists() and one_run(replaced) == 2000
     assert {path.name: path.read_bytes() for path in (replaced / "units").glob("*.json")} == old
     assert one_run(out) == 2000 and sorted(path.name for path in (out / "units").iterdir()) == \
         sorted(old)

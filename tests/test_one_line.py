@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from oneshot import protocol, shipped
+from oneshot import protocol
+from oneshot.lab import shipped
 
 BOOK_REPRODUCTION = Path(__file__).resolve().parent.parent / "book" / "results" / "reproduction"
 
@@ -65,7 +66,7 @@ def imported(stderr: str) -> set[str]:
 def test_help_and_a_bad_argument_answer_before_torch_is_imported(args):
     run = oneshot(*args, python=("-X", "importtime", "-m", "oneshot"))
     modules = imported(run.stderr)
-    assert "oneshot.cli" in modules
+    assert "oneshot.lab.cli" in modules
     assert not modules & {"torch", "gymnasium", "numpy"}, sorted(modules)
     if args[-1] != "--help":
         assert run.returncode == 2
@@ -73,7 +74,7 @@ def test_help_and_a_bad_argument_answer_before_torch_is_imported(args):
 
 
 def test_the_parsers_choices_are_the_environments_the_book_studies():
-    from oneshot import reproduce, study
+    from oneshot.lab import reproduce, study
 
     assert set(study.VARIANTS) == set(protocol.ALL_ENVIRONMENTS)
     assert reproduce.ALL_ENVIRONMENTS == protocol.ALL_ENVIRONMENTS
@@ -230,11 +231,13 @@ def test_a_mirror_image_that_does_not_exist_is_refused_before_any_unit(tmp_path)
 
 
 COMPILED_RUN = """
-from oneshot import gan, shipped
+from oneshot import gan
+from oneshot.lab import shipped
 from oneshot.demos import Demonstration
+from oneshot.fast import gan as fast_gan
 
 demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
-result = gan.train(gan.default_config("CartPole-v1", samples=4_000), [demo], [0], compile=True)
+result = fast_gan.train(gan.default_config("CartPole-v1", samples=4_000), [demo], [0], compile=True)
 print(result.samples, result.compile_seconds)
 """
 

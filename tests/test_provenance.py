@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from oneshot import provenance, shipped
 from oneshot.demos import Demonstration
 from oneshot.evaluate import TEST_SEED, VALIDATION_SEED, evaluation_starts
-from oneshot.provenance import NOT_RECORDED, VECTOR_EXTENSIONS
+from oneshot.lab import provenance, shipped
+from oneshot.lab.provenance import NOT_RECORDED, VECTOR_EXTENSIONS
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "book" / "results"

@@ -24,9 +24,9 @@ from pathlib import Path
 import psutil
 import pytest
 
-from oneshot import cli, sweeps
 from oneshot.errors import OneshotError
-from oneshot.files import LOCK_NAME, claim_folder
+from oneshot.lab import cli, sweeps
+from oneshot.storage.writing import LOCK_NAME, claim_folder
 from tests.test_sweeps import QUICK_STUDY, QUICK_UNITS, ROOT, start
 
 RAY = shutil.which("ray", path=os.path.dirname(sys.executable))

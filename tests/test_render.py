@@ -1,8 +1,8 @@
 import matplotlib
 import numpy as np
 
+from oneshot.pictures.render import animation_html, filmstrip, render_episode
 from oneshot.policies import RandomPolicy
-from oneshot.render import animation_html, filmstrip, render_episode
 
 matplotlib.use("Agg")
 
@@ -51,7 +51,8 @@ def test_hopper_draws_headless_through_egl():
 
 
 def test_a_hopper_that_moves_forward_stays_in_the_frame():
-    from oneshot import shipped, trpo
+    from oneshot import trpo
+    from oneshot.lab import shipped
 
     expert = trpo.load_expert(shipped.expert_dir("Hopper-v5") / "expert.pt", "Hopper-v5")
     episode = render_episode("Hopper-v5", expert, seed=6, frames_at=[0, 300], shrink=1)

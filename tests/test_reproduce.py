@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from oneshot import reproduce, study
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, VALIDATION_SEED, return_statistics
-from oneshot.sweeps import Worker
+from oneshot.lab import reproduce, study
+from oneshot.lab.sweeps import Worker
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,

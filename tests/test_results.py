@@ -1,7 +1,7 @@
 """The committed results say where they came from, and no table reports what chose it.
 
 Every file under ``book/results`` was made by the current code through
-``oneshot.sweeps`` (or a bench), so each records its commit, machine and
+``oneshot.lab.sweeps`` (or a bench), so each records its commit, machine and
 command, and each evaluation records the episodes it was scored on.  The study
 chose on the validation episodes from training seeds 0..4; the reproduction
 reports on the test episodes from other seeds; and the GAN's defaults are the
@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from oneshot import bench, gan, reproduce, study
+from oneshot import gan
 from oneshot.evaluate import TEST_SEED, VALIDATION_SEED
+from oneshot.lab import bench, reproduce, study
 
 RESULTS = Path(__file__).resolve().parent.parent / "book" / "results"
 PROVENANCE = {"git_commit", "git_dirty", "packages", "cpu", "cores", "torch_threads", "date",

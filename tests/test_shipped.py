@@ -2,8 +2,9 @@
 
 import pytest
 
-from oneshot import results_dir, shipped
+from oneshot import results_dir
 from oneshot.errors import OneshotError
+from oneshot.lab import shipped
 
 
 def test_the_results_are_found_from_the_checkout_and_from_a_chapters_folder(monkeypatch,

@@ -4,7 +4,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from oneshot import figures, study
+from oneshot.lab import study
+from oneshot.pictures import figures
 
 
 @pytest.mark.parametrize("env_id", list(study.VARIANTS))

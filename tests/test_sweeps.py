@@ -11,8 +11,8 @@ from pathlib import Path
 import psutil
 import pytest
 
-from oneshot import sweeps
 from oneshot.errors import OneshotError
+from oneshot.lab import sweeps
 
 ROOT = Path(__file__).resolve().parent.parent
 QUICK_STUDY = ["study", "--quick", "--env", "CartPole-v1"]

@@ -5,6 +5,8 @@ import pytest
 
 from oneshot.envs import make_env
 from oneshot.errors import OneshotError
+from oneshot.fast import bc as fast_bc
+from oneshot.fast import gan as fast_gan
 from oneshot.symmetry import Symmetry, augment, mirror, transformed, transition_error
 
 
@@ -86,11 +88,11 @@ def test_windows_of_several_demonstrations_never_cross_between_them(cartpole_dem
 
 
 def test_gan_and_bc_train_on_a_demonstration_and_its_mirror_image(pendulum_demo):
-    from oneshot import bc, gan
+    from oneshot import gan
 
     both = augment([pendulum_demo], mirror("Pendulum-v1"))
     config = gan.default_config("Pendulum-v1", samples=2_000)
-    for trainer in (gan.train, bc.train):
+    for trainer in (fast_gan.train, fast_bc.train):
         result = trainer(config, both, [0])
         assert result.samples == 2_000
         assert len(result.data.states) == 2 * len(pendulum_demo)

@@ -4,7 +4,7 @@ number of environments; and the demonstrations are recorded off them too."""
 import numpy as np
 import pytest
 
-from oneshot import methods, trpo
+from oneshot import trpo
 from oneshot.errors import OneshotError
 from oneshot.evaluate import (
     MAX_ENVS,
@@ -13,6 +13,7 @@ from oneshot.evaluate import (
     evaluation_starts,
     training_resets,
 )
+from oneshot.lab import methods
 
 SEED_LIMIT = 2**32
 """The command line's seeds are 0 .. 2**32 - 1 (``cli._seed``)."""

@@ -3,10 +3,10 @@ import pytest
 import torch
 
 from oneshot import trpo
-from oneshot.checkpoints import save_checkpoint
 from oneshot.envs import env_spaces
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
+from oneshot.storage.checkpoints import save_checkpoint
 
 
 def test_conjugate_gradient_solves_a_known_spd_system():
@@ -248,7 +248,7 @@ def test_a_learned_reward_replaces_the_environments(monkeypatch):
 def test_an_expert_saved_with_the_full_run_record_loads_weights_only(small_expert, tmp_path):
     # the record holds every string as a plain str (torch.__version__ is not one), so a
     # checkpoint carrying it still loads with weights_only=True
-    from oneshot.provenance import run_record
+    from oneshot.lab.provenance import run_record
 
     result, _ = small_expert
     path = tmp_path / "expert.pt"

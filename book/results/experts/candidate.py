@@ -16,8 +16,8 @@ import torch
 
 from oneshot import trpo
 from oneshot.evaluate import VALIDATION_SEED, evaluate
-from oneshot.files import write_json
-from oneshot.provenance import run_record
+from oneshot.lab.provenance import run_record
+from oneshot.storage.writing import write_json
 
 if __name__ == "__main__":
     torch.set_num_threads(1)

@@ -13,9 +13,10 @@ from pathlib import Path
 
 import torch
 
-from oneshot import falls, shipped, trpo
-from oneshot.files import write_json
-from oneshot.provenance import run_record
+from oneshot import falls, trpo
+from oneshot.lab import shipped
+from oneshot.lab.provenance import run_record
+from oneshot.storage.writing import write_json
 
 ENV = "Hopper-v5"
 SEEDS = range(10)

@@ -35,8 +35,8 @@ from oneshot import trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate, evaluation_starts
-from oneshot.files import write_json
-from oneshot.provenance import CPU_FIELDS, NOT_RECORDED, evaluation_blocks, run_record
+from oneshot.lab.provenance import CPU_FIELDS, NOT_RECORDED, evaluation_blocks, run_record
+from oneshot.storage.writing import write_json
 
 ROOT = Path(__file__).resolve().parents[3]
 COMMAND = "python book/results/experts/migrate_provenance.py"

@@ -22,7 +22,7 @@ import torch
 
 from oneshot import trpo
 from oneshot.evaluate import VALIDATION_SEED, evaluate
-from oneshot.provenance import run_record
+from oneshot.lab.provenance import run_record
 
 if __name__ == "__main__":
     torch.set_num_threads(1)

@@ -29,11 +29,12 @@ from pathlib import Path
 import torch
 from torch.torch_version import TorchVersion
 
-from oneshot import shipped, trpo
-from oneshot.checkpoints import save_checkpoint
+from oneshot import trpo
 from oneshot.evaluate import TEST_SEED, evaluate
-from oneshot.files import write_json
-from oneshot.provenance import run_record
+from oneshot.lab import shipped
+from oneshot.lab.provenance import run_record
+from oneshot.storage.checkpoints import save_checkpoint
+from oneshot.storage.writing import write_json
 
 if __name__ == "__main__":
     torch.set_num_threads(1)

@@ -6,13 +6,13 @@ discrete action enters D, and which episode is the demonstration.  Each
 variant below changes one of these against a fixed base, and is trained for
 the full budget from five seeds, evaluated per seed over the 100 *validation*
 episodes (``oneshot.evaluate.VALIDATION_SEED``): every choice made here is
-made on them, and the tables that report (``oneshot.reproduce``) score the
+made on them, and the tables that report (``oneshot.lab.reproduce``) score the
 chosen settings on the test episodes, from other training seeds.
 ``python -m oneshot study --out DIR`` runs it, and with
 ``--part ablations`` chapter 6's ablations (:data:`ABLATIONS`: the window
 length, the number of demonstrations, the budget, the mirror image, and
 Pendulum's start state), whose points are variants too.  Each variant is
-one unit of work of ``oneshot.sweeps`` (:func:`variant_unit`), written to
+one unit of work of ``oneshot.lab.sweeps`` (:func:`variant_unit`), written to
 ``DIR/ENV/NAME.json`` when it finishes, so an interrupted study resumes where
 it stopped, a variant whose settings changed is refused rather than mixed in,
 and the variants can run on a Ray cluster.
@@ -26,11 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from oneshot import methods, shipped, trpo
+from oneshot import trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate_on
-from oneshot.sweeps import Executor, Sweep, Unit, Worker
+from oneshot.lab import methods, shipped
+from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
@@ -264,7 +265,7 @@ def variant_unit(env_id: str, variant: Variant, budget: StudyBudget = FULL_BUDGE
 
 
 def _method(settings: dict) -> str:
-    """The variant's method as ``oneshot.methods`` names it: 'gan', 'bc', maybe '+mirror'."""
+    """The variant's method as ``oneshot.lab.methods`` names it: 'gan', 'bc', maybe '+mirror'."""
     return settings["method"] + ("+mirror" if settings["mirrored"] else "")
 
 
@@ -308,7 +309,7 @@ def run_study(out: Path, env_ids: list[str], part: str = "defaults",
     """Every variant of ``part`` for ``env_ids``, one unit each; returns {env: [row, ...]}.
 
     The units run on ``executor`` (this machine's cores by default) through
-    :class:`oneshot.sweeps.Sweep`, which claims ``out``, skips the variants
+    :class:`oneshot.lab.sweeps.Sweep`, which claims ``out``, skips the variants
     already there and refuses one made with other settings.
     """
     units = [variant_unit(env_id, variant, budget)

@@ -16,12 +16,14 @@ from dataclasses import replace
 import torch
 import torch._dynamo
 
-from oneshot import gan, shipped, trpo
+from oneshot import gan, trpo
 from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces
 from oneshot.evaluate import EPISODES, TEST_SEED, evaluate
+from oneshot.fast import gan as fast_gan
 from oneshot.imitation import discriminator_loss, prepare
-from oneshot.provenance import cores, run_record
+from oneshot.lab import shipped
+from oneshot.lab.provenance import cores, run_record
 
 TRPO_TARGETS = {
     # environment: (minimum steps per second of the whole loop, minimum mean return)
@@ -188,7 +190,7 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
     Per environment and repeat, in this order: :func:`plain_loop_seconds` and
     the plain trainer ``oneshot.gan.train_plain``, each for ``plain_samples``
     and extrapolated linearly to ``samples`` (marked so); then the fast
-    ``oneshot.gan.train``, compiled, with one seed on one thread, and with
+    ``oneshot.fast.gan.train``, compiled, with one seed on one thread, and with
     seeds 0..4 on all the machine's cores, the way ``imitate --seeds 5``
     trains them, for ``samples`` each.  Compilation counts in the fast
     path's seconds and is also reported alone: each run compiles as a new
@@ -215,9 +217,9 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
             loop = plain_loop_seconds(env_id, demo, plain_samples)
             plain = gan.train_plain(replace(config, samples=plain_samples), demo, repeat).seconds
             torch._dynamo.reset()  # each run compiles as a new process would, from inductor's cache
-            one = gan.train(config, demo, [repeat], progress=progress, compile=True)
+            one = fast_gan.train(config, demo, [repeat], progress=progress, compile=True)
             torch._dynamo.reset()
-            five = gan.train(config, demo, range(5), progress=progress, compile=True,
+            five = fast_gan.train(config, demo, range(5), progress=progress, compile=True,
                              threads=threads)
             runs.append({
                 "plain_loop_seconds_extrapolated": round(loop * scale, 1),
@@ -251,10 +253,11 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
 
 def cold_compile_seconds(env_id: str) -> float:
     """The compilation of a reader's very first run: a fresh process, an empty inductor cache."""
-    script = ("from oneshot import gan, shipped; from oneshot.demos import Demonstration; "
+    script = ("from oneshot import gan; from oneshot.lab import shipped; "
+              "from oneshot.demos import Demonstration; from oneshot.fast import gan as fast_gan; "
               f"demo = Demonstration.load(shipped.demo_path({env_id!r}), env_id={env_id!r}); "
               f"config = gan.default_config({env_id!r}, samples=4_000); "
-              "print(gan.train(config, demo, [0], compile=True).compile_seconds)")
+              "print(fast_gan.train(config, demo, [0], compile=True).compile_seconds)")
     with tempfile.TemporaryDirectory() as cache:
         run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                              env={**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache}, check=True)
@@ -264,7 +267,7 @@ def cold_compile_seconds(env_id: str) -> float:
 def _quality(env_id: str, demo: Demonstration, samples: int, threads: int, progress: bool
              ) -> dict:
     config = gan.default_config(env_id, samples=samples)
-    fast = gan.train(config, demo, range(5), progress=progress, threads=threads)
+    fast = fast_gan.train(config, demo, range(5), progress=progress, threads=threads)
     returns = {"fast": [evaluate(env_id, fast.policy(k)).mean for k in range(5)],
                "plain": [evaluate(env_id, gan.train_plain(config, demo, k).policy()).mean
                          for k in range(5)]}

@@ -9,14 +9,14 @@ the demonstration plus its mirror image, and GAIL; every policy, the expert
 included, scored over the *test* episodes (``oneshot.evaluate.TEST_SEED``),
 which no choice has seen, from training seeds the study never used
 (:data:`TRAINING_SEED` on); for Pendulum, the near-optimal reference of
-dynamic programming (``oneshot.optimal``) on the same episodes; and Table 2's
+dynamic programming (``oneshot.optimal_pendulum``) on the same episodes; and Table 2's
 timing of 10^7 iterations, several runs each for TRPO and for the GAN.
 For TRPO an iteration is one environment step; 10^7 of them do not fit the
 time budget, so a shorter run is timed and extrapolated linearly, and the
 table says so and shows the measured throughput.
 
 Every unit of work (the expert, one method's training and its evaluations,
-one GAIL seed, one timing run) is a unit of ``oneshot.sweeps``: its record is
+one GAIL seed, one timing run) is a unit of ``oneshot.lab.sweeps``: its record is
 ``out/units/NAME.json``, written when it finishes, and a run started again
 with the same arguments skips what is done.  The units run in three stages:
 a retrained expert first (the others learn from its demonstration), then
@@ -31,17 +31,19 @@ from pathlib import Path
 
 import numpy as np
 
-from oneshot import gan, methods, optimal, paper, shipped, study, symmetry, trpo
+from oneshot import gan, optimal_pendulum, paper, symmetry, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, evaluate_on, return_statistics
-from oneshot.files import atomic_path, write_json
+from oneshot.fast import gan as fast_gan
+from oneshot.lab import methods, shipped, study
+from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
 from oneshot.policies import Policy
 from oneshot.protocol import ALL_ENVIRONMENTS, ENVIRONMENTS
-from oneshot.sweeps import Executor, Sweep, Unit, Worker, read_record
+from oneshot.storage.writing import atomic_path, write_json
 
 REFERENCE_ENV = "Pendulum-v1"
-"""The task small enough to solve by dynamic programming (``oneshot.optimal``)."""
+"""The task small enough to solve by dynamic programming (``oneshot.optimal_pendulum``)."""
 PAPER_METHODS = ("trpo", "gan-literal", "gan", "bc")
 """Chapter 5's Table 1: the expert, the paper's model in two readings, and behavioural
 cloning."""
@@ -60,7 +62,7 @@ LITERAL_SETTINGS = {**{name: value for name, value in study.BASE.items() if name
 setting the paper leaves open, the study's base, the plainest choice."""
 IMITATORS = {"gan-literal": ("gan", LITERAL_SETTINGS), "gan": ("gan", {}), "bc": ("bc", {}),
              "gan+mirror": ("gan+mirror", {}), "bc+mirror": ("bc+mirror", {})}
-"""The rows trained by ``oneshot.methods.imitate``, all seeds of a row in one unit: each
+"""The rows trained by ``oneshot.lab.methods.imitate``, all seeds of a row in one unit: each
 row's method and its settings against the defaults (the study's choice)."""
 
 
@@ -103,7 +105,7 @@ class Budget:
     """Environment steps of a retrained expert (``retrain_expert``); None: the tuned budget."""
     optimal_grid: tuple[int, int, int]
     """Angles, velocities and torques of Pendulum's dynamic-programming reference
-    (``oneshot.optimal``)."""
+    (``oneshot.optimal_pendulum``)."""
     quick: bool
 
 
@@ -121,7 +123,7 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
     """Run (or resume) the protocol into ``out`` on ``executor`` (this machine's cores by
     default); returns the results (see :func:`summarise`).
 
-    ``out`` is claimed for the whole run (``oneshot.files.claim_folder``): a
+    ``out`` is claimed for the whole run (``oneshot.storage.writing.claim_folder``): a
     second run into it, with any arguments, is refused while this one lives.
     """
     with Sweep(out, executor, progress, command) as sweep:
@@ -234,7 +236,7 @@ def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
     return methods.load_policy(str(out / _policy_path(env_id, method, seed)), env_id)
 
 
-# --- the units' tasks (oneshot.sweeps runs them in a worker's folder) -------------------
+# --- the units' tasks (oneshot.lab.sweeps runs them in a worker's folder) -------------------
 
 
 def expert_evaluation_task(settings: dict, inputs: dict, worker: Worker) -> dict:
@@ -246,7 +248,7 @@ def expert_evaluation_task(settings: dict, inputs: dict, worker: Worker) -> dict
 
 def optimal_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """Pendulum's near-optimal reference: the dynamic-programming policy over the test episodes."""
-    policy = optimal.GreedyPolicy(optimal.value_table(*settings["grid"]))
+    policy = optimal_pendulum.GreedyPolicy(optimal_pendulum.value_table(*settings["grid"]))
     return evaluate_on(settings["env"], policy, settings["evaluation_seeds"],
                        worker.progress).summary()
 
@@ -262,7 +264,7 @@ def trpo_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
 def gan_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """One timed GAN run of ``settings['samples']`` iterations (one seed, one thread)."""
     config = gan.default_config(settings["env"], samples=settings["samples"])
-    result = gan.train(config, inputs["demo"], [settings["run"]], progress=worker.progress)
+    result = fast_gan.train(config, inputs["demo"], [settings["run"]], progress=worker.progress)
     return _timing("gan", settings["run"], result.samples, result.seconds)
 
 
@@ -291,7 +293,7 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
     and ``curves`` per seed.  ``environments[env]["timing"][method]``
     holds each timing run and the mean and std of the minutes for 10^7.
     Pendulum's ``environments[env]["optimal"]`` is the dynamic-programming
-    reference (``oneshot.optimal``) over the same episodes.
+    reference (``oneshot.optimal_pendulum``) over the same episodes.
     """
     units = out / "units"
     results = {"schema": SCHEMA, "quick": budget.quick,

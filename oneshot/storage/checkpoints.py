@@ -23,8 +23,8 @@ from typing import Any, TypeVar
 import torch
 
 from oneshot.errors import OneshotError
-from oneshot.files import atomic_path
-from oneshot.inputs import check_plain, open_archive, open_regular
+from oneshot.storage.reading import check_plain, open_archive, open_regular
+from oneshot.storage.writing import atomic_path
 
 FORMAT = "oneshot-policy"
 VERSION = 2

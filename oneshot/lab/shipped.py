@@ -16,7 +16,7 @@ from pathlib import Path
 
 from oneshot.errors import OneshotError
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parent.parent / "data"
 
 
 def expert_dir(env_id: str) -> Path:
@@ -65,7 +65,7 @@ def results_dir() -> Path:
             raise OneshotError(f"${RESULTS_VARIABLE}={named} holds no reproduction/results.json")
         return folder
     candidates = [Path.cwd() / "results", Path.cwd() / "book" / "results",
-                  Path(__file__).resolve().parent.parent / "book" / "results"]
+                  Path(__file__).resolve().parents[2] / "book" / "results"]
     for folder in candidates:
         if _is_results(folder):
             return folder

@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from oneshot.errors import OneshotError
-from oneshot.files import check_replaceable, claim_folder, json_text, writable_folder, write_json
 from oneshot.protocol import (
     ALL_ENVIRONMENTS,
     ENVIRONMENTS,
@@ -30,6 +29,13 @@ from oneshot.protocol import (
     TEST_SEED,
     VALIDATION_SEED,
     WINDOW,
+)
+from oneshot.storage.writing import (
+    check_replaceable,
+    claim_folder,
+    json_text,
+    writable_folder,
+    write_json,
 )
 
 # The parser reads only oneshot.protocol: --help and a bad argument answer before torch and
@@ -99,7 +105,7 @@ def _add_evaluate(parser: argparse.ArgumentParser) -> None:
 
 def _run_evaluate(args: argparse.Namespace) -> dict:
     from oneshot.evaluate import evaluate
-    from oneshot.methods import load_policy
+    from oneshot.lab.methods import load_policy
 
     policy = load_policy(args.policy, args.env, seed=args.seed)
     result = evaluate(args.env, policy, episodes=args.episodes, seed=args.seed, progress=True)
@@ -123,8 +129,8 @@ def _add_expert(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_expert(args: argparse.Namespace) -> dict:
-    from oneshot.methods import train_expert
-    from oneshot.provenance import run_record
+    from oneshot.lab.methods import train_expert
+    from oneshot.lab.provenance import run_record
 
     result, evaluation = train_expert(args.env, args.seed, args.steps, args.out / "expert.pt",
                                       {"command": args.command_line}, progress=True)
@@ -158,8 +164,9 @@ def _add_demo(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> dict:
-    from oneshot import shipped, trpo
+    from oneshot import trpo
     from oneshot.demos import record_demonstration
+    from oneshot.lab import shipped
 
     if args.out is None and args.export_minari is None:
         raise OneshotError("say where the demonstration goes: --out FILE.npz, "
@@ -170,7 +177,7 @@ def _run_demo(args: argparse.Namespace) -> dict:
             raise OneshotError(f"{args.out} exists; pass --overwrite to replace it")
         writable_folder(args.out.parent)
     if args.export_minari is not None:  # before the episode is played, not after
-        from oneshot.datasets import check_new_folder
+        from oneshot.lab.datasets import check_new_folder
 
         check_new_folder(args.export_minari)
     path = args.expert or str(shipped.expert_dir(args.env).relative_to(shipped.DATA.parent.parent)
@@ -178,7 +185,7 @@ def _run_demo(args: argparse.Namespace) -> dict:
     expert = trpo.load_expert(
         args.expert or shipped.expert_dir(args.env) / "expert.pt", args.env
     )
-    from oneshot.provenance import demonstration_record
+    from oneshot.lab.provenance import demonstration_record
 
     demo = record_demonstration(args.env, expert, args.seed, provenance={
         **demonstration_record(args.command_line), "policy": f"TRPO expert {path}",
@@ -189,7 +196,7 @@ def _run_demo(args: argparse.Namespace) -> dict:
         demo.save(args.out)
         written.append(str(args.out))
     if args.export_minari is not None:
-        from oneshot.datasets import export_minari
+        from oneshot.lab.datasets import export_minari
 
         export_minari([demo], args.export_minari)
         written.append(f"the Minari dataset {args.export_minari}")
@@ -240,9 +247,9 @@ DEMO_HELP = ("demonstration: a .npz file, or minari:DIR for the first episode of
 
 def _demonstration(args: argparse.Namespace) -> tuple[str, "Demonstration"]:
     """The --demo file or Minari dataset, or the shipped demonstration."""
-    from oneshot import shipped
-    from oneshot.datasets import PREFIX, load_minari
     from oneshot.demos import Demonstration
+    from oneshot.lab import shipped
+    from oneshot.lab.datasets import PREFIX, load_minari
 
     if args.demo and args.demo.startswith(PREFIX):
         folder = args.demo.removeprefix(PREFIX)
@@ -258,9 +265,9 @@ def _run_imitate(args: argparse.Namespace) -> dict:
 
     import numpy as np
 
-    from oneshot import methods, sweeps
-    from oneshot.files import set_aside
     from oneshot.imitation import check_demonstrations
+    from oneshot.lab import methods, sweeps
+    from oneshot.storage.writing import set_aside
     from oneshot.symmetry import mirror
 
     if args.seed + args.seeds > 2**32:
@@ -320,7 +327,7 @@ def _run_imitate(args: argparse.Namespace) -> dict:
 
 def _refuse_half_set_aside(folder: Path, overwrite: bool) -> None:
     """A run that an interrupted --overwrite was setting aside is finished by --overwrite alone."""
-    from oneshot.files import SETTING_ASIDE
+    from oneshot.storage.writing import SETTING_ASIDE
 
     if (folder / SETTING_ASIDE).exists() and not overwrite:
         raise OneshotError(f"{folder / SETTING_ASIDE} holds a run an interrupted "
@@ -331,8 +338,8 @@ def _replaced(out: Path, units: list) -> list[str]:
     """What ``imitate --overwrite`` sets aside: a finished run whole, its summary first; of an
     unfinished run, all but the records of these very units and their policies, which resume
     (so that an overwrite killed half-way resumes, by the same command or the plain one)."""
-    from oneshot.files import SETTING_ASIDE
-    from oneshot.sweeps import read_record
+    from oneshot.lab.sweeps import read_record
+    from oneshot.storage.writing import SETTING_ASIDE
 
     finished = any((place / "summary.json").exists() for place in (out, out / SETTING_ASIDE))
     keys = {f"{unit.name}.json": unit.key for unit in units}
@@ -381,8 +388,8 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_gail(args: argparse.Namespace) -> dict:
-    from oneshot.methods import train_gail
-    from oneshot.provenance import run_record
+    from oneshot.lab.methods import train_gail
+    from oneshot.lab.provenance import run_record
     from oneshot.symmetry import augment, mirror
 
     demo_path, demo = _demonstration(args)
@@ -423,7 +430,7 @@ def _add_reproduce(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_reproduce(args: argparse.Namespace) -> dict:
-    from oneshot import reproduce, sweeps
+    from oneshot.lab import reproduce, sweeps
 
     budget = reproduce.QUICK if args.quick else reproduce.FULL
     out = args.out = args.out or Path("reproduction-quick" if args.quick else "reproduction")
@@ -461,8 +468,8 @@ def _add_study(parser: argparse.ArgumentParser) -> None:
 def _run_study(args: argparse.Namespace) -> dict:
     from dataclasses import replace
 
-    from oneshot import sweeps
-    from oneshot.study import FULL_BUDGET, QUICK_BUDGET, VARIANTS, chosen_variant, run_study
+    from oneshot.lab import sweeps
+    from oneshot.lab.study import FULL_BUDGET, QUICK_BUDGET, VARIANTS, chosen_variant, run_study
 
     budget = QUICK_BUDGET if args.quick else FULL_BUDGET
     if args.seeds:
@@ -495,8 +502,8 @@ def _run_execute(args: argparse.Namespace) -> dict:
     import json
     import subprocess
 
-    from oneshot.files import atomic_path, check_in_place
-    from oneshot.sweeps import die_with_parent
+    from oneshot.lab.sweeps import die_with_parent
+    from oneshot.storage.writing import atomic_path, check_in_place
 
     for notebook in args.notebooks:
         if notebook.suffix != ".ipynb" or not (notebook.is_file() or notebook.is_symlink()):
@@ -556,7 +563,7 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_bench(args: argparse.Namespace) -> dict:
-    from oneshot import bench
+    from oneshot.lab import bench
 
     if args.which == "gan" and (args.env or args.steps):
         raise OneshotError("--env and --steps are for bench trpo")
@@ -607,7 +614,7 @@ def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterato
     the run's last output (it finished) unless --overwrite, and with every output replaceable.
     With --overwrite a finished run is set aside whole first, its last output first, so that a
     run killed half-way never leaves the old summary beside a new file."""
-    from oneshot.files import SETTING_ASIDE, set_aside
+    from oneshot.storage.writing import SETTING_ASIDE, set_aside
 
     with claim_folder(folder):
         _refuse_half_set_aside(folder, overwrite)
@@ -629,7 +636,7 @@ def _outputs(args: argparse.Namespace) -> list[str]:
 
 
 RESUMABLE = ("reproduce", "study", "imitate")
-"""The commands that run through ``oneshot.sweeps`` and resume where they stopped."""
+"""The commands that run through ``oneshot.lab.sweeps`` and resume where they stopped."""
 
 
 # --- the table of subcommands -------------------------------------------------

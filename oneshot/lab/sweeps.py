@@ -48,8 +48,8 @@ import torch
 from tqdm.auto import tqdm
 
 from oneshot.errors import OneshotError
-from oneshot.files import atomic_path, claim_folder, write_json
-from oneshot.provenance import code_record, cores, machine
+from oneshot.lab.provenance import code_record, cores, machine
+from oneshot.storage.writing import atomic_path, claim_folder, write_json
 
 ATTEMPTS = 3
 """How many times a unit is started when its worker dies under it."""
@@ -91,7 +91,18 @@ class Unit:
 
 
 def task_name(task: Task) -> str:
-    return f"{task.__module__}.{task.__qualname__}"
+    """The name a unit's key and record give its task: ``oneshot.MODULE.FUNCTION``.
+
+    A module of the package is named by its own name, not the room it sits in
+    (``oneshot.methods``, for ``oneshot.lab.methods``), so that moving a module
+    between rooms leaves the keys of the units already run, and so the
+    committed results, as they are.  No two of the package's modules that
+    define tasks share a name.
+    """
+    module = task.__module__
+    if module.startswith("oneshot."):
+        module = "oneshot." + module.rsplit(".", 1)[-1]
+    return f"{module}.{task.__qualname__}"
 
 
 @dataclass(frozen=True)
@@ -213,7 +224,7 @@ def _process_pool(width: int) -> Iterator[futures.ProcessPoolExecutor]:
     # Workers are forked from a fork server that imported torch once and started no
     # thread: each starts in milliseconds, and none inherits the driver's threads.
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["oneshot.sweeps"])
+    context.set_forkserver_preload(["oneshot.lab.sweeps"])
     pool = futures.ProcessPoolExecutor(width, mp_context=context, initializer=_start_worker,
                                        initargs=(os.getpid(),))
     try:
@@ -610,5 +621,5 @@ def recorded_seconds(path: Path) -> float:
     record = json.loads(path.read_text())
     unit = record.get("unit") if isinstance(record, dict) else None
     if not isinstance(unit, dict) or not isinstance(unit.get("seconds"), int | float):
-        raise OneshotError(f"{path} is not a unit record of oneshot.sweeps (no unit.seconds)")
+        raise OneshotError(f"{path} is not a unit record of oneshot.lab.sweeps (no unit.seconds)")
     return float(unit["seconds"])

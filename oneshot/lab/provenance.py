@@ -1,6 +1,6 @@
 """Where a number was made: the machine, the packages, the commit and the command.
 
-Every unit of work of a sweep (``oneshot.sweeps``), every bench report and
+Every unit of work of a sweep (``oneshot.lab.sweeps``), every bench report and
 every trained expert carries these records, so a reader can tell an Intel
 figure from an ARM one and a committed result from one made with local edits.
 Two CPUs sold under one name can still take different floating-point paths
@@ -90,7 +90,7 @@ def code_record(command: str) -> dict:
     Taken once by the process that starts a run, so a unit run on a Ray worker
     without a checkout records the commit its driver shipped.
     """
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                                 text=True, check=True).stdout.strip()

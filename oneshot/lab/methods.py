@@ -10,7 +10,7 @@ line ask here.
   evaluate and save a TRPO expert and a GAIL policy.  These are the package's
   only "train and save", for the command line and the sweeps alike;
 - :func:`imitation_task`, :func:`expert_task` and :func:`gail_task` are the same
-  as units of work for ``oneshot.sweeps``, which runs them in a worker's folder;
+  as units of work for ``oneshot.lab.sweeps``, which runs them in a worker's folder;
 - :func:`load_policy` turns a name (``random``, ``expert``) or a checkpoint
   file of any kind into a policy.
 """
@@ -20,8 +20,7 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
-from oneshot import bc, gail, gan, imitation, shipped, trpo
-from oneshot.checkpoints import read_checkpoint
+from oneshot import bc, gail, gan, generator, trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import (
@@ -33,17 +32,21 @@ from oneshot.evaluate import (
     evaluate_on,
     training_resets,
 )
+from oneshot.fast import bc as fast_bc
+from oneshot.fast import gan as fast_gan
+from oneshot.lab import shipped
+from oneshot.lab.sweeps import Unit, Worker
 from oneshot.policies import Policy, RandomPolicy
-from oneshot.sweeps import Unit, Worker
+from oneshot.storage.checkpoints import read_checkpoint
 from oneshot.symmetry import augment, mirror
 
-IMITATORS = {"gan": gan, "bc": bc}
-"""The methods that learn G from the demonstration's windows, each module with its
-``default_config`` and its batched ``train``."""
+IMITATORS = {"gan": (gan, fast_gan), "bc": (bc, fast_bc)}
+"""The methods that learn G from the demonstration's windows: each one's module, with its
+``default_config``, and its fast trainer (``oneshot.fast``), whose ``train`` runs K seeds."""
 
-CHECKPOINT_LOADERS = {"trpo": trpo.load_expert, "generator": imitation.load_policy,
+CHECKPOINT_LOADERS = {"trpo": trpo.load_expert, "generator": generator.load_policy,
                       "gail": gail.load_policy}
-"""Which loader reads a checkpoint of each kind (``oneshot.checkpoints``)."""
+"""Which loader reads a checkpoint of each kind (``oneshot.storage.checkpoints``)."""
 
 
 def _imitator(method: str):
@@ -56,7 +59,7 @@ def _imitator(method: str):
 def imitation_config(method: str, env_id: str, settings: dict | None = None) -> dict:
     """Every setting of ``method`` on ``env_id`` with ``settings`` applied, as JSON: what a
     unit of work's key holds, so that a changed default is never mixed in."""
-    module, _ = _imitator(method)
+    (module, _), _ = _imitator(method)
     return json.loads(json.dumps(asdict(module.default_config(env_id, **(settings or {})))))
 
 
@@ -91,12 +94,12 @@ def imitate(method: str, env_id: str, demos: Sequence[Demonstration], seeds: Seq
     is saved to ``policy_files[k]``, recording ``method`` and ``provenance``.
     ``threads``: torch's thread count for the run.
     """
-    module, mirrored = _imitator(method)
+    (module, fast), mirrored = _imitator(method)
     config = module.default_config(env_id, **(settings or {}))
     data = augment(list(demos), mirror(env_id)) if mirrored else list(demos)
-    result = module.train(config, data, list(seeds), progress=progress, threads=threads)
+    result = fast.train(config, data, list(seeds), progress=progress, threads=threads)
     if policy_files is not None:
-        imitation.save_policies(result, method, policy_files, provenance or {})
+        generator.save_policies(result, method, policy_files, provenance or {})
     return result
 
 
@@ -130,7 +133,7 @@ def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: in
     return result, evaluation
 
 
-# --- the same, as units of work (oneshot.sweeps) ---------------------------------------
+# --- the same, as units of work (oneshot.lab.sweeps) ---------------------------------------
 
 
 def imitation_unit(name: str, method: str, env_id: str, demo: Demonstration,

@@ -1,6 +1,6 @@
 """K small networks trained side by side, gradients written out (chapter 4, appendix).
 
-The fast trainers (``oneshot.gan.train``, ``oneshot.bc.train``) run the
+The fast trainers (``oneshot.fast.gan.train``, ``oneshot.fast.bc.train``) run the
 algorithm of the plain ones for K seeds at once.  These networks are so small
 that an update's time goes to fixed costs per operation, not to arithmetic;
 this module removes those costs in three ways.
@@ -14,7 +14,7 @@ this module removes those costs in three ways.
 - **The backward pass by hand.**  A tanh MLP's gradient is a few products
   (:func:`backward`); written out, it needs no autograd tape, and a compiler
   sees one plain function of tensors in and tensors out.
-- **One compiled update.**  ``oneshot.compiled`` hands that function to
+- **One compiled update.**  ``oneshot.fast.compiled`` hands that function to
   ``torch.compile``, which fuses the element-wise work between the products.
 
 Slice k runs the plain trainer's arithmetic on seed k's windows but does not

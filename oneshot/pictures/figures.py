@@ -2,7 +2,7 @@
 
 Each function draws from results the package computed; none trains or
 evaluates anything itself.  Widgets draw to a PNG held by an ``Image``
-widget, as in ``oneshot.render``, so a saved notebook carries the picture.
+widget, as in ``oneshot.pictures.render``, so a saved notebook carries the picture.
 """
 
 from collections.abc import Sequence
@@ -15,9 +15,9 @@ from oneshot.demos import Demonstration
 from oneshot.evaluate import return_statistics
 from oneshot.gan import discriminator_output
 from oneshot.imitation import DemoTensors
+from oneshot.lab.study import Ablation
+from oneshot.pictures.render import figure_png
 from oneshot.policies import Policy
-from oneshot.render import figure_png
-from oneshot.study import Ablation
 from oneshot.windows import window_count
 
 
@@ -125,7 +125,7 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
                             velocity: float = 0.0, band: float = 1.0, k: int = 0) -> str:
     """D over Pendulum's angle and torque at angular velocity ``velocity``, through training.
 
-    One frame per snapshot of seed k (``oneshot.gan.train(..., snapshots=N)``);
+    One frame per snapshot of seed k (``oneshot.fast.gan.train(..., snapshots=N)``);
     the expert's pairs whose angular velocity lies within ``band`` of
     ``velocity`` are drawn on top.  Returns playable HTML (``to_jshtml``).
     """
@@ -204,12 +204,12 @@ def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy
     """Pick a GAN training seed and a start state; redraws the Figure 3/4 layout (live Jupyter).
 
     ``learned`` maps a training seed to its policy; each view is
-    ``oneshot.render.comparison_filmstrip`` of the expert against that policy, ``width``
+    ``oneshot.pictures.render.comparison_filmstrip`` of the expert against that policy, ``width``
     inches wide.
     """
     import ipywidgets as widgets
 
-    from oneshot.render import comparison_filmstrip
+    from oneshot.pictures.render import comparison_filmstrip
 
     training = widgets.SelectionSlider(options=list(learned), description="GAN seed",
                                        continuous_update=False)
@@ -284,11 +284,11 @@ def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str],
     ``policies`` maps (method, ingredient) to a trained policy: chapter 6's
     ingredient is the data (with or without the mirror image), chapter 7's the
     training seed, named by ``ingredient_label``.  The layout is
-    ``oneshot.render.comparison_filmstrip``, ``width`` inches wide, live in Jupyter.
+    ``oneshot.pictures.render.comparison_filmstrip``, ``width`` inches wide, live in Jupyter.
     """
     import ipywidgets as widgets
 
-    from oneshot.render import comparison_filmstrip
+    from oneshot.pictures.render import comparison_filmstrip
 
     method = widgets.ToggleButtons(options=list(dict.fromkeys(m for m, _ in policies)),
                                    description="method")

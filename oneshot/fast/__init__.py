@@ -1,0 +1,14 @@
+"""The fast paths: the book's trainers for K seeds at once, near the machine's limit.
+
+Each module here runs an algorithm whose plain version, the one a chapter
+shows, lives one level up; the tests hold every fast path to its plain
+version within tolerances.
+
+==============  ===========================================================
+``batched``     K small networks as rows of one tensor; forward, backward
+                and Adam written out
+``compiled``    one update as one ``torch.compile``-d function, or eager
+``gan``         the paper's GAN for K seeds (plain: ``oneshot.gan``)
+``bc``          behavioural cloning for K seeds (plain: ``oneshot.bc``)
+==============  ===========================================================
+"""

@@ -1,0 +1,10 @@
+"""The pictures: frames and animations of episodes, the chapters' figures and widgets.
+
+Nothing here trains or evaluates; every function draws what the rest of the
+package computed or the book committed.
+
+=============  ============================================================
+``render``     frames, filmstrips, animations and the episode explorer (ch. 1)
+``figures``    the chapters' figures and explorers (chapters 3 to 7)
+=============  ============================================================
+"""
