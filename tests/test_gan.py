@@ -17,7 +17,8 @@ from oneshot.policies import RandomPolicy
 
 def test_generator_and_discriminator_have_the_papers_shapes(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=100)
-    for result in (fast_gan.train(config, cartpole_demo, [0]), gan.train_plain(config, cartpole_demo)):
+    for result in (fast_gan.train(config, cartpole_demo, [0]),
+                   gan.train_plain(config, cartpole_demo)):
         shapes = [tuple(result.generators[0][f"{i}.weight"].shape) for i in (0, 2, 4)]
         assert shapes == [(32, 4), (32, 32), (2, 32)]
         shapes = [tuple(result.discriminators[0][f"{i}.weight"].shape) for i in (0, 2, 4)]
@@ -136,9 +137,11 @@ def test_both_trainers_score_alike_over_five_seeds(cartpole_demo):
 def test_one_seed_repeats_exactly_on_one_machine(cartpole_demo, pendulum_demo):
     for demo in (cartpole_demo, pendulum_demo):
         config = gan.default_config(demo.env_id, samples=2_000)
-        for first, second in ((fast_gan.train(config, demo, [1, 2]), fast_gan.train(config, demo, [1, 2])),
+        for first, second in ((fast_gan.train(config, demo, [1, 2]),
+                               fast_gan.train(config, demo, [1, 2])),
                               (gan.train_plain(config, demo, 2), gan.train_plain(config, demo, 2)),
-                              (fast_bc.train(config, demo, [1, 2]), fast_bc.train(config, demo, [1, 2]))):
+                              (fast_bc.train(config, demo, [1, 2]),
+                               fast_bc.train(config, demo, [1, 2]))):
             assert first.curves == second.curves
             for a, b in zip(first.generators, second.generators, strict=True):
                 assert all(torch.equal(a[name], b[name]) for name in a)

@@ -29,7 +29,8 @@ def test_interpolation_is_exact_on_the_grid_and_wraps_the_angle():
 
 
 def test_a_coarse_greedy_policy_beats_the_expert_and_a_longer_horizon_costs_more():
-    short, table = optimal_pendulum.value_table(61, 61, 9, horizon=20), optimal_pendulum.value_table(61, 61, 9)
+    short = optimal_pendulum.value_table(61, 61, 9, horizon=20)
+    table = optimal_pendulum.value_table(61, 61, 9)
     assert (table.values <= short.values + 1e-9).all()  # rewards are <= 0: more steps, more cost
     policy = optimal_pendulum.GreedyPolicy(table)
     assert policy(np.zeros((4, 3), np.float32)).shape == (4, 1)

@@ -150,7 +150,7 @@ def update(config: GANConfig, spaces: EnvSpaces, g_stack: Stack, d_stack: Stack,
 
 def _squash(raw: torch.Tensor, uniform: torch.Tensor, spaces: EnvSpaces, discrete_input: str
             ) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`oneshot.gan.generated_actions` for pre-drawn noise, and what its backward pass needs."""
+    """``oneshot.gan.generated_actions`` for pre-drawn noise, and what its backward needs."""
     if not spaces.discrete:
         actions = tanh(raw)
         return actions, actions
