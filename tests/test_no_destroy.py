@@ -19,7 +19,7 @@ import pytest
 import torch
 
 from oneshot.demos import Demonstration
-from oneshot.lab import cli
+from oneshot.lab import cli, runs
 from oneshot.storage import writing
 from tests.test_failures import fails
 
@@ -182,14 +182,14 @@ def test_an_expert_overwrite_failing_half_way_leaves_no_old_summary_beside_new_f
     argv = ["expert", "--env", "CartPole-v1", "--steps", "64", "--out", str(out)]
     assert cli.main([*argv, "--seed", "0"]) == 0, capsys.readouterr().err
     old = {path.name: path.read_bytes() for path in out.iterdir()}
-    write_json = cli.write_json
+    write_json = runs.write_json
 
     def full_at_the_summary(path, data):  # the disk fills after expert.pt and curve.json
         if Path(path).name == "summary.json":
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
         write_json(path, data)
 
-    monkeypatch.setattr(cli, "write_json", full_at_the_summary)
+    monkeypatch.setattr(runs, "write_json", full_at_the_summary)
     fails(capsys, *argv, "--seed", "1", "--overwrite", words="No space left on device")
     assert not (out / "summary.json").exists(), "the old summary is beside the new expert"
     assert {path.name: path.read_bytes() for path in (out / ".replaced-1").iterdir()} == old

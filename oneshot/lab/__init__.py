@@ -13,6 +13,7 @@ every number came from and writes the tables.
 ``study``       the study behind the GAN's defaults, and the ablations
 ``reproduce``   Tables 1 and 2 end to end, and chapters 6 and 7's tables
 ``bench``       speed and quality benchmarks
-``cli``         ``python -m oneshot ...``
+``runs``        what each command does, called without the command line
+``cli``         ``python -m oneshot ...``: the arguments, one line per failure
 ==============  ===========================================================
 """

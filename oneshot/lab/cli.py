@@ -1,4 +1,4 @@
-"""The command line: ``python -m oneshot SUBCOMMAND ...``.
+"""The command line: ``python -m oneshot SUBCOMMAND ...``, the arguments and nothing else.
 
 Every subcommand takes ``--json`` and then prints one JSON object as the last
 line of stdout.  Every failure that input or the machine can cause (a bad
@@ -17,7 +17,6 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from oneshot.errors import OneshotError
 from oneshot.protocol import (
@@ -30,19 +29,12 @@ from oneshot.protocol import (
     VALIDATION_SEED,
     WINDOW,
 )
-from oneshot.storage.writing import (
-    check_replaceable,
-    claim_folder,
-    json_text,
-    writable_folder,
-    write_json,
-)
+from oneshot.storage.writing import json_text
 
 # The parser reads only oneshot.protocol: --help and a bad argument answer before torch and
 # gymnasium are imported (seconds), and an interruption or a failed import while they load
-# falls inside main's handlers.  The subcommands import what they need when they run.
-if TYPE_CHECKING:
-    from oneshot.demos import Demonstration
+# falls inside main's handlers.  The subcommands import what they need when they run, and
+# do it through oneshot.lab.runs, which holds their work.
 
 
 class _Parser(argparse.ArgumentParser):
@@ -129,24 +121,10 @@ def _add_expert(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_expert(args: argparse.Namespace) -> dict:
-    from oneshot.lab.methods import train_expert
-    from oneshot.lab.provenance import run_record
+    from oneshot.lab import runs
 
-    result, evaluation = train_expert(args.env, args.seed, args.steps, args.out / "expert.pt",
-                                      {"command": args.command_line}, progress=True)
-    summary = {
-        "env": args.env, "seed": args.seed, "steps": result.steps,
-        "seconds": round(result.seconds, 2),
-        "steps_per_second": round(result.steps / result.seconds),
-        "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
-        "eval_std": evaluation.std, "provenance": run_record(args.command_line),
-    }
-    write_json(args.out / "curve.json", result.curve)
-    write_json(args.out / "summary.json", summary)
-    print(f"{args.env}: {result.steps} steps in {result.seconds:.1f} s; deterministic return "
-          f"{evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} episodes")
-    return summary
-
+    return runs.expert(args.env, args.seed, args.steps, args.out, args.overwrite,
+                       args.command_line)
 
 # --- demo ---------------------------------------------------------------------
 
@@ -164,48 +142,10 @@ def _add_demo(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> dict:
-    from oneshot import trpo
-    from oneshot.demos import record_demonstration
-    from oneshot.lab import shipped
+    from oneshot.lab import runs
 
-    if args.out is None and args.export_minari is None:
-        raise OneshotError("say where the demonstration goes: --out FILE.npz, "
-                           "--export-minari DIR, or both")
-    if args.out is not None:
-        check_replaceable(args.out)
-        if args.out.exists() and not args.overwrite:
-            raise OneshotError(f"{args.out} exists; pass --overwrite to replace it")
-        writable_folder(args.out.parent)
-    if args.export_minari is not None:  # before the episode is played, not after
-        from oneshot.lab.datasets import check_new_folder
-
-        check_new_folder(args.export_minari)
-    path = args.expert or str(shipped.expert_dir(args.env).relative_to(shipped.DATA.parent.parent)
-                              / "expert.pt")
-    expert = trpo.load_expert(
-        args.expert or shipped.expert_dir(args.env) / "expert.pt", args.env
-    )
-    from oneshot.lab.provenance import demonstration_record
-
-    demo = record_demonstration(args.env, expert, args.seed, provenance={
-        **demonstration_record(args.command_line), "policy": f"TRPO expert {path}",
-        "expert": expert.provenance,
-    })
-    written = []
-    if args.out is not None:
-        demo.save(args.out)
-        written.append(str(args.out))
-    if args.export_minari is not None:
-        from oneshot.lab.datasets import export_minari
-
-        export_minari([demo], args.export_minari)
-        written.append(f"the Minari dataset {args.export_minari}")
-    print(f"{args.env}: recorded {len(demo)} pairs from reset(seed={args.seed}), "
-          f"return {demo.total_return:.2f}, saved to {' and '.join(written)}")
-    return {"env": args.env, "seed": args.seed, "length": len(demo),
-            "return": demo.total_return, "out": None if args.out is None else str(args.out),
-            "minari": None if args.export_minari is None else str(args.export_minari)}
-
+    return runs.record_demo(args.env, args.expert, args.seed, args.out, args.overwrite,
+                            args.export_minari, args.command_line)
 
 # --- imitate ------------------------------------------------------------------
 
@@ -245,130 +185,13 @@ DEMO_HELP = ("demonstration: a .npz file, or minari:DIR for the first episode of
              "Minari dataset (default: the shipped one)")
 
 
-def _demonstration(args: argparse.Namespace) -> tuple[str, "Demonstration"]:
-    """The --demo file or Minari dataset, or the shipped demonstration."""
-    from oneshot.demos import Demonstration
-    from oneshot.lab import shipped
-    from oneshot.lab.datasets import PREFIX, load_minari
-
-    if args.demo and args.demo.startswith(PREFIX):
-        folder = args.demo.removeprefix(PREFIX)
-        if not folder:
-            raise OneshotError(f"--demo {args.demo}: name the dataset folder after {PREFIX}")
-        return args.demo, load_minari(folder, args.env)[0]
-    demo_path = args.demo or shipped.demo_path(args.env)
-    return str(demo_path), Demonstration.load(demo_path, env_id=args.env)
-
-
 def _run_imitate(args: argparse.Namespace) -> dict:
-    import time
+    from oneshot.lab import runs, sweeps
 
-    import numpy as np
-
-    from oneshot.imitation import check_demonstrations
-    from oneshot.lab import methods, sweeps
-    from oneshot.storage.writing import set_aside
-    from oneshot.symmetry import mirror
-
-    if args.seed + args.seeds > 2**32:
-        raise OneshotError(f"seeds {args.seed}..{args.seed + args.seeds - 1} pass 2**32 - 1")
-    demo_path, demo = _demonstration(args)
     overrides = {k: v for k, v in {"window": args.window, "samples": args.samples}.items() if v}
-    method = args.method + ("+mirror" if args.mirror else "")
-    # what a unit would find only in a worker, found here: a failed unit's advice, to run
-    # the same command again, cannot help with a window longer than the demonstration
-    check_demonstrations(demo, args.env, methods.imitation_config(method, args.env,
-                                                                  overrides)["window"])
-    if args.mirror:
-        mirror(args.env)
-    seeds = list(range(args.seed, args.seed + args.seeds))
-    outputs = [*(f"policy_seed{seed}.pt" for seed in seeds), "curves.json", "summary.json"]
-    provenance = {"command": args.command_line, "demo": str(demo_path)}
-    start = time.perf_counter()
-    with sweeps.Sweep(args.out, sweeps.executor(args.executor, args.address),
-                      progress=True, command=args.command_line) as sweep:
-        _refuse_half_set_aside(args.out, args.overwrite)
-        if (args.out / outputs[-1]).exists() and not args.overwrite:
-            raise OneshotError(f"{args.out / outputs[-1]} exists; pass --overwrite to replace it")
-        for name in outputs:
-            check_replaceable(args.out / name)
-        # as many batched groups of seeds as the executor runs units at once
-        groups = [group.tolist() for group in
-                  np.array_split(seeds, min(len(seeds), sweep.slots))]
-        units = [methods.imitation_unit(
-            f"units/seeds{group[0]}-{group[-1]}", method, args.env, demo, group, overrides,
-            [f"policy_seed{seed}.pt" for seed in group], None, provenance) for group in groups]
-        if args.overwrite:  # before the new run writes anything, so that no file mixes in
-            replaced = set_aside(args.out, _replaced(args.out, units))
-            if replaced:
-                print(f"{args.out}: what the new run replaces is set aside in {replaced}")
-        _refuse_other_groups(args.out, units)
-        records = list(sweep.run(units, desc="imitate").values())
-        seconds = sum(record["seconds"] for record in records)
-        compiling = sum(record["compile_seconds"] for record in records)
-        samples = records[0]["samples"]
-        summary = {
-            "env": args.env, "method": args.method, "seeds": seeds, "samples": samples,
-            "seconds": round(seconds, 2), "compile_seconds": round(compiling, 2),
-            "training_seconds": round(seconds - compiling, 2),
-            "samples_per_second": round(samples * len(seeds) / (seconds - compiling)),
-            "wall_seconds": round(time.perf_counter() - start, 2), "units": len(units),
-            "config": records[0]["config"], "demo": str(demo_path), "mirror": args.mirror,
-            "policies": [str(args.out / name) for name in outputs[:-2]],
-            "command": args.command_line,
-        }
-        write_json(args.out / "curves.json", [c for record in records for c in record["curves"]])
-        write_json(args.out / "summary.json", summary)
-    compiled = f", {compiling:.1f} s of it compiling" if compiling else ""
-    print(f"{args.env} {args.method}: {len(seeds)} seed(s) x {samples} samples in "
-          f"{seconds:.1f} s of training in {len(units)} unit(s){compiled}; policies in {args.out}")
-    return summary
-
-
-def _refuse_half_set_aside(folder: Path, overwrite: bool) -> None:
-    """A run that an interrupted --overwrite was setting aside is finished by --overwrite alone."""
-    from oneshot.storage.writing import SETTING_ASIDE
-
-    if (folder / SETTING_ASIDE).exists() and not overwrite:
-        raise OneshotError(f"{folder / SETTING_ASIDE} holds a run an interrupted "
-                           "--overwrite was setting aside; pass --overwrite to finish")
-
-
-def _replaced(out: Path, units: list) -> list[str]:
-    """What ``imitate --overwrite`` sets aside: a finished run whole, its summary first; of an
-    unfinished run, all but the records of these very units and their policies, which resume
-    (so that an overwrite killed half-way resumes, by the same command or the plain one)."""
-    from oneshot.lab.sweeps import read_record
-    from oneshot.storage.writing import SETTING_ASIDE
-
-    finished = any((place / "summary.json").exists() for place in (out, out / SETTING_ASIDE))
-    keys = {f"{unit.name}.json": unit.key for unit in units}
-    kept: list[str] = []
-    vouched: set[str] = set()
-    for path in sorted((out / "units").glob("*.json")):
-        name = path.relative_to(out).as_posix()
-        try:
-            meta = read_record(path)["unit"]
-        except OneshotError:  # unreadable: it cannot resume, so it goes too
-            continue
-        if not finished and meta.get("key") == keys.get(name):
-            kept.append(name)
-            vouched |= set(meta.get("files") or {})
-    records = ([path.relative_to(out).as_posix() for path in sorted((out / "units").iterdir())
-                if path.relative_to(out).as_posix() not in kept] if kept else ["units"])
-    policies = [path.name for path in sorted(out.glob("policy_seed*.pt"))
-                if path.name not in vouched]
-    return ["summary.json", "curves.json", *records, *policies]
-
-
-def _refuse_other_groups(out: Path, units: list) -> None:
-    """A folder holding seed groups of another split (another executor's slots) is refused."""
-    planned = {f"{unit.name.split('/')[-1]}.json" for unit in units}
-    others = sorted(path.name for path in (out / "units").glob("seeds*.json")
-                    if path.name not in planned)
-    if others:
-        raise OneshotError(f"{out / 'units'} holds seed groups of another split ({others[0]}): "
-                           "resume with the same executor, or use another --out")
+    return runs.imitate(args.env, args.method, args.demo, args.seed, args.seeds, overrides,
+                        args.mirror, args.out, args.overwrite,
+                        sweeps.executor(args.executor, args.address), args.command_line)
 
 
 # --- gail -----------------------------------------------------------------------
@@ -388,30 +211,10 @@ def _add_gail(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_gail(args: argparse.Namespace) -> dict:
-    from oneshot.lab.methods import train_gail
-    from oneshot.lab.provenance import run_record
-    from oneshot.symmetry import augment, mirror
+    from oneshot.lab import runs
 
-    demo_path, demo = _demonstration(args)
-    demos = augment([demo], mirror(args.env)) if args.mirror else [demo]
-    result, evaluation = train_gail(args.env, demos, args.seed, args.steps,
-                                    args.out / "policy.pt",
-                                    {"command": args.command_line, "demo": str(demo_path)},
-                                    progress=True)
-    agent = result.agent
-    summary = {
-        "env": args.env, "seed": args.seed, "steps": agent.steps,
-        "seconds": round(agent.seconds, 2), "demo": str(demo_path), "mirror": args.mirror,
-        "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
-        "eval_std": evaluation.std, "provenance": run_record(args.command_line),
-    }
-    write_json(args.out / "curve.json", agent.curve)
-    write_json(args.out / "summary.json", summary)
-    print(f"{args.env} GAIL: {agent.steps} steps in {agent.seconds:.1f} s; deterministic "
-          f"return {evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} "
-          "episodes")
-    return summary
-
+    return runs.gail(args.env, args.demo, args.mirror, args.seed, args.steps, args.out,
+                     args.overwrite, args.command_line)
 
 # --- reproduce ------------------------------------------------------------------
 
@@ -499,53 +302,9 @@ def _add_execute(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_execute(args: argparse.Namespace) -> dict:
-    import json
-    import subprocess
+    from oneshot.lab import runs
 
-    from oneshot.lab.sweeps import die_with_parent
-    from oneshot.storage.writing import atomic_path, check_in_place
-
-    for notebook in args.notebooks:
-        if notebook.suffix != ".ipynb" or not (notebook.is_file() or notebook.is_symlink()):
-            raise OneshotError(f"{notebook} is not a notebook file")
-        check_in_place(notebook)
-    for notebook in args.notebooks:
-        # executed onto stdout, then written beside the notebook and renamed over it: a failed
-        # cell or a full disk leaves the notebook as it was (--inplace left it truncated)
-        command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
-                   "--stdout", "--ExecutePreprocessor.timeout=900", str(notebook)]
-        run = subprocess.run(command, capture_output=True, preexec_fn=die_with_parent)
-        if run.returncode != 0:
-            raise OneshotError(f"{notebook} failed to execute "
-                               f"({_last_error(run.stderr.decode(errors='replace'))}); "
-                               "its file is unchanged")
-        try:
-            executed = json.loads(run.stdout)
-        except ValueError:
-            executed = None
-        if not isinstance(executed, dict) or "cells" not in executed:
-            raise OneshotError(f"{notebook}: nbconvert printed no notebook; its file is unchanged")
-        before = notebook.stat().st_ino
-        check_in_place(notebook)  # nothing may have taken its place while it ran
-        try:
-            with atomic_path(notebook) as tmp:
-                tmp.write_bytes(run.stdout)
-        except OSError as error:
-            # the rename is the last step but one: after it, the file holds the executed notebook
-            state = ("its file is unchanged" if notebook.stat().st_ino == before
-                     else "its file holds the executed notebook")
-            raise OneshotError(f"cannot write {notebook} ({error.strerror or error}); "
-                               f"{state}") from None
-        print(f"executed {notebook}")
-    return {"executed": [str(n) for n in args.notebooks]}
-
-
-def _last_error(stderr: str) -> str:
-    """nbconvert's traceback reduced to its last line: the exception and its message."""
-    lines = [line.strip() for line in stderr.splitlines() if line.strip()
-             and "WARNING" not in line]
-    return lines[-1] if lines else "no error message"
-
+    return runs.execute(args.notebooks)
 
 # --- bench --------------------------------------------------------------------
 
@@ -608,33 +367,6 @@ def _run_bench(args: argparse.Namespace) -> dict:
     return report
 
 
-@contextmanager
-def _output_folder(folder: Path, outputs: list[str], overwrite: bool) -> Iterator[None]:
-    """--out checked and claimed before the work: writable, not held by another run, without
-    the run's last output (it finished) unless --overwrite, and with every output replaceable.
-    With --overwrite a finished run is set aside whole first, its last output first, so that a
-    run killed half-way never leaves the old summary beside a new file."""
-    from oneshot.storage.writing import SETTING_ASIDE, set_aside
-
-    with claim_folder(folder):
-        _refuse_half_set_aside(folder, overwrite)
-        pending, finished = (folder / SETTING_ASIDE).exists(), (folder / outputs[-1]).exists()
-        if finished and not overwrite:
-            raise OneshotError(f"{folder / outputs[-1]} exists; pass --overwrite to replace it")
-        for name in outputs:
-            check_replaceable(folder / name)
-        if pending or finished:
-            replaced = set_aside(folder, [outputs[-1], *outputs[:-1]])
-            print(f"{folder}: the run replaced is set aside in {replaced}")
-        yield
-
-
-def _outputs(args: argparse.Namespace) -> list[str]:
-    """The files a one-run subcommand writes into --out, the one written last at the end."""
-    return [{"expert": "expert.pt", "gail": "policy.pt"}[args.command], "curve.json",
-            "summary.json"]
-
-
 RESUMABLE = ("reproduce", "study", "imitate")
 """The commands that run through ``oneshot.lab.sweeps`` and resume where they stopped."""
 
@@ -687,11 +419,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 # space, and a small ulimit -v fails in torch's import, as one line
                 for name in ("numpy", "torch"):
                     importlib.import_module(name)
-        if args.command in ("expert", "gail"):
-            with _output_folder(args.out, _outputs(args), args.overwrite):
-                summary = args.run(args)
-        else:
-            summary = args.run(args)
+        summary = args.run(args)
     except OneshotError as error:
         return _fail(args, str(error))
     except OSError as error:  # unwritable, read-only or full: the machine, not a bug

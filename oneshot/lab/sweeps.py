@@ -24,7 +24,6 @@ yet done on an executor and writes each one when it finishes:
 
 import concurrent.futures as futures
 import contextlib
-import ctypes
 import hashlib
 import heapq
 import json
@@ -263,12 +262,6 @@ def _exit_with(driver: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="oneshot-driver-watch").start()
-
-
-def die_with_parent() -> None:
-    """In a child process: ask Linux to end it when its parent dies, even by SIGKILL."""
-    with contextlib.suppress(OSError, AttributeError):  # not Linux: it may outlive its parent
-        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # 1 is PR_SET_PDEATHSIG
 
 
 # --- a Ray cluster ------------------------------------------------------------------------
