@@ -6,5 +6,6 @@ package computed or the book committed.
 =============  ============================================================
 ``render``     frames, filmstrips, animations and the episode explorer (ch. 1)
 ``figures``    the chapters' figures and explorers (chapters 3 to 7)
+``widgets``    what every explorer is: controls redrawing a saved picture
 =============  ============================================================
 """

@@ -1,11 +1,12 @@
 """The book's figures that are more than a line of matplotlib (chapters 3 to 6).
 
 Each function draws from results the package computed; none trains or
-evaluates anything itself.  Widgets draw to a PNG held by an ``Image``
-widget, as in ``oneshot.pictures.render``, so a saved notebook carries the picture.
+evaluates anything itself.  The explorers are made by
+``oneshot.pictures.widgets.explorer``, so a saved notebook carries their pictures.
 """
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -16,9 +17,13 @@ from oneshot.evaluate import return_statistics
 from oneshot.gan import discriminator_output
 from oneshot.imitation import DemoTensors
 from oneshot.lab.study import Ablation
-from oneshot.pictures.render import figure_png
+from oneshot.pictures.render import comparison_filmstrip
+from oneshot.pictures.widgets import explorer
 from oneshot.policies import Policy
 from oneshot.windows import window_count
+
+if TYPE_CHECKING:
+    import ipywidgets
 
 
 def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str],
@@ -51,32 +56,28 @@ def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str]
 
 
 def window_explorer(demo: Demonstration, state_labels: Sequence[str], action_label: str,
-                    m: int = 50):
+                    m: int = 50) -> "ipywidgets.VBox":
     """Sliders for m and k driving :func:`plot_window` (live Jupyter).
 
     k's range follows m, since there are T - m + 1 windows.
     """
-    import ipywidgets as widgets
+    import ipywidgets
 
     length = len(demo)
-    m_slider = widgets.IntSlider(value=m, min=1, max=length, description="m",
-                                 continuous_update=False, layout=widgets.Layout(width="60%"))
-    k_slider = widgets.IntSlider(value=0, min=0, max=length - m, description="k",
-                                 continuous_update=False, layout=widgets.Layout(width="60%"))
-    image = widgets.Image(format="png")
-    fig = plt.figure(figsize=(9, 3.2), layout="constrained")
+    m_slider = ipywidgets.IntSlider(value=m, min=1, max=length, description="m",
+                                    continuous_update=False,
+                                    layout=ipywidgets.Layout(width="60%"))
+    k_slider = ipywidgets.IntSlider(value=0, min=0, max=length - m, description="k",
+                                    continuous_update=False,
+                                    layout=ipywidgets.Layout(width="60%"))
 
-    def redraw(change=None) -> None:
+    def view() -> Figure:
+        # the slider moves a k past the new end to the end, a change that draws the
+        # same window once more
         k_slider.max = length - m_slider.value
-        plot_window(demo, m_slider.value, min(k_slider.value, k_slider.max), state_labels,
-                    action_label, fig=fig)
-        image.value = figure_png(fig)
+        return plot_window(demo, m_slider.value, k_slider.value, state_labels, action_label)
 
-    redraw()
-    plt.close(fig)
-    m_slider.observe(redraw, names="value")
-    k_slider.observe(redraw, names="value")
-    return widgets.VBox([m_slider, k_slider, image])
+    return explorer([m_slider, k_slider], view)
 
 
 def window_small_multiples(demo: Demonstration, windows: Sequence[tuple[int, int]],
@@ -200,34 +201,28 @@ def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
 
 
 def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy],
-                          start_seeds: Sequence[int], steps: Sequence[int], width: float = 12.0):
+                          start_seeds: Sequence[int], steps: Sequence[int],
+                          width: float = 12.0) -> "ipywidgets.VBox":
     """Pick a GAN training seed and a start state; redraws the Figure 3/4 layout (live Jupyter).
 
     ``learned`` maps a training seed to its policy; each view is
     ``oneshot.pictures.render.comparison_filmstrip`` of the expert against that policy, ``width``
     inches wide.
     """
-    import ipywidgets as widgets
+    import ipywidgets
 
-    from oneshot.pictures.render import comparison_filmstrip
-
-    training = widgets.SelectionSlider(options=list(learned), description="GAN seed",
+    training = ipywidgets.SelectionSlider(options=list(learned), description="GAN seed",
+                                          continuous_update=False)
+    start = ipywidgets.SelectionSlider(options=list(start_seeds), description="reset seed",
                                        continuous_update=False)
-    start = widgets.SelectionSlider(options=list(start_seeds), description="reset seed",
-                                    continuous_update=False)
-    image = widgets.Image(format="png")
 
-    def redraw(change=None) -> None:
-        fig = comparison_filmstrip(env_id, {"TRPO expert": expert,
-                                            f"GAN, seed {training.value}": learned[training.value]},
-                                   start.value, steps, width)
-        image.value = figure_png(fig)
-        plt.close(fig)
+    def view() -> Figure:
+        seed = training.value
+        return comparison_filmstrip(env_id, {"TRPO expert": expert,
+                                             f"GAN, seed {seed}": learned[seed]},
+                                    start.value, steps, width)
 
-    redraw()
-    training.observe(redraw, names="value")
-    start.observe(redraw, names="value")
-    return widgets.VBox([training, start, image])
+    return explorer([training, start], view)
 
 
 def _setting_label(value: float) -> str:
@@ -278,39 +273,33 @@ def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float,
 
 def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str], Policy],
                     start_seeds: Sequence[int], steps: Sequence[int], width: float = 12.0,
-                    ingredient_label: str = "data"):
+                    ingredient_label: str = "data") -> "ipywidgets.VBox":
     """Pick a method, an ingredient and a start state; the expert against that policy.
 
     ``policies`` maps (method, ingredient) to a trained policy: chapter 6's
     ingredient is the data (with or without the mirror image), chapter 7's the
     training seed, named by ``ingredient_label``.  The layout is
     ``oneshot.pictures.render.comparison_filmstrip``, ``width`` inches wide, live in Jupyter.
+    A pair that was never trained keeps the last picture, under a note that says so.
     """
-    import ipywidgets as widgets
+    import ipywidgets
 
-    from oneshot.pictures.render import comparison_filmstrip
+    method = ipywidgets.ToggleButtons(options=list(dict.fromkeys(m for m, _ in policies)),
+                                      description="method")
+    ingredient = ipywidgets.ToggleButtons(options=list(dict.fromkeys(i for _, i in policies)),
+                                          description=ingredient_label)
+    start = ipywidgets.SelectionSlider(options=list(start_seeds), description="reset seed",
+                                       continuous_update=False)
+    note = ipywidgets.HTML()
 
-    method = widgets.ToggleButtons(options=list(dict.fromkeys(m for m, _ in policies)),
-                                   description="method")
-    ingredient = widgets.ToggleButtons(options=list(dict.fromkeys(i for _, i in policies)),
-                                       description=ingredient_label)
-    start = widgets.SelectionSlider(options=list(start_seeds), description="reset seed",
-                                    continuous_update=False)
-    image = widgets.Image(format="png")
-    note = widgets.HTML()
-
-    def redraw(change=None) -> None:
+    def view() -> Figure | None:
         chosen = policies.get((method.value, ingredient.value))
-        note.value = "" if chosen else f"{method.value} was not trained on {ingredient.value}."
         if chosen is None:
-            return
-        fig = comparison_filmstrip(env_id, {"TRPO expert": expert,
-                                            f"{method.value}\n{ingredient.value}": chosen},
-                                   start.value, steps, width)
-        image.value = figure_png(fig)
-        plt.close(fig)
+            note.value = f"{method.value} was not trained on {ingredient.value}."
+            return None
+        note.value = ""
+        return comparison_filmstrip(env_id, {"TRPO expert": expert,
+                                             f"{method.value}\n{ingredient.value}": chosen},
+                                    start.value, steps, width)
 
-    redraw()
-    for control in (method, ingredient, start):
-        control.observe(redraw, names="value")
-    return widgets.VBox([method, ingredient, start, note, image])
+    return explorer([method, ingredient, start], view, notes=[note])

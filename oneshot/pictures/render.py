@@ -5,9 +5,9 @@ episode is rendered by playing the policy again from the same seed, which
 reproduces a recorded demonstration exactly because both are deterministic.
 """
 
-import io
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -16,7 +16,11 @@ from matplotlib.figure import Figure, SubFigure
 
 from oneshot.demos import play_episode
 from oneshot.envs import make_env
+from oneshot.pictures.widgets import explorer
 from oneshot.policies import Policy
+
+if TYPE_CHECKING:
+    import ipywidgets
 
 
 @dataclass(frozen=True)
@@ -216,30 +220,26 @@ def explorer_view(
     return fig
 
 
-def episode_explorer(episode: RenderedEpisode, state_labels: Sequence[str], action_label: str):
+def episode_explorer(episode: RenderedEpisode, state_labels: Sequence[str],
+                     action_label: str) -> "ipywidgets.VBox":
     """A slider over the episode's timesteps driving :func:`explorer_view` (live Jupyter).
 
-    The view is drawn to a PNG held by an ``Image`` widget rather than shown
-    through an ``Output`` widget, so the notebook's saved widget state carries
-    the picture and the cell has the same outputs in every frontend.
+    Made by ``oneshot.pictures.widgets.explorer``, so the notebook's saved
+    widget state carries the view at the slider's saved timestep.
     """
-    import ipywidgets as widgets
+    import ipywidgets
 
-    slider = widgets.IntSlider(
+    slider = ipywidgets.IntSlider(
         value=0, min=0, max=len(episode.observations) - 1, description="t",
-        continuous_update=False, layout=widgets.Layout(width="60%"),
+        continuous_update=False, layout=ipywidgets.Layout(width="60%"),
     )
-    image = widgets.Image(format="png")
-    fig = plt.figure(figsize=(9, 3), layout="constrained")
 
-    def redraw(change=None) -> None:
+    def view() -> Figure:
+        fig = plt.figure(figsize=(9, 3), layout="constrained")
         explorer_view(episode, slider.value, state_labels, action_label, fig=fig)
-        image.value = figure_png(fig)
+        return fig
 
-    redraw()
-    plt.close(fig)
-    slider.observe(redraw, names="value")
-    return widgets.VBox([slider, image])
+    return explorer([slider], view)
 
 
 def comparison_filmstrip(
@@ -280,25 +280,10 @@ def comparison_filmstrip(
 
 def start_state_explorer(
     env_id: str, policies: dict[str, Policy], seeds: Sequence[int], steps: Sequence[int]
-):
+) -> "ipywidgets.VBox":
     """A slider over start-state seeds redrawing :func:`comparison_filmstrip` (live Jupyter)."""
-    import ipywidgets as widgets
+    import ipywidgets
 
-    slider = widgets.SelectionSlider(options=list(seeds), value=seeds[0],
-                                     description="reset seed", continuous_update=False)
-    image = widgets.Image(format="png")
-
-    def redraw(change=None) -> None:
-        fig = comparison_filmstrip(env_id, policies, slider.value, steps)
-        image.value = figure_png(fig)
-        plt.close(fig)
-
-    redraw()
-    slider.observe(redraw, names="value")
-    return widgets.VBox([slider, image])
-
-
-def figure_png(fig: Figure, dpi: int = 80) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi)
-    return buffer.getvalue()
+    slider = ipywidgets.SelectionSlider(options=list(seeds), value=seeds[0],
+                                        description="reset seed", continuous_update=False)
+    return explorer([slider], lambda: comparison_filmstrip(env_id, policies, slider.value, steps))
