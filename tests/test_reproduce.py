@@ -146,12 +146,3 @@ def test_pendulum_adds_its_dynamic_programming_reference_on_the_test_episodes(tm
     assert reference.settings["evaluation_seeds"] == {"first": TEST_SEED, "count": TINY.episodes}
     record = reference.task(reference.settings, {}, Worker(tmp_path, 1, False))
     assert len(record["returns"]) == TINY.episodes and record["mean"] > -400
-
-
-def test_table1_lists_the_reference_after_the_methods_where_there_is_one():
-    row = return_statistics([[1.0, 2.0]])
-    results = {"environments": {"Pendulum-v1": {"methods": {"trpo": row}, "optimal": row},
-                                "CartPole-v1": {"methods": {"trpo": row}}}}
-    lines = reproduce.table1_markdown(results).splitlines()
-    assert [line.split(" | ")[1] for line in lines[2:]] == [
-        reproduce.LABELS["trpo"], reproduce.LABELS["optimal"], reproduce.LABELS["trpo"]]

@@ -12,6 +12,7 @@ every number came from and writes the tables.
 ``methods``     every method by name: train and save, load any checkpoint
 ``study``       the study behind the GAN's defaults, and the ablations
 ``reproduce``   Tables 1 and 2 end to end, and chapters 6 and 7's tables
+``reporting``   Markdown tables and quoted numbers from results
 ``bench``       speed and quality benchmarks
 ``cli``         ``python -m oneshot ...``
 ==============  ===========================================================

@@ -24,7 +24,6 @@ the trainings, then the timing runs, one at a time, so that no other unit
 shares the machine with a run being timed.
 """
 
-import csv
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -36,11 +35,11 @@ from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, evaluate_on, return_statistics
 from oneshot.fast import gan as fast_gan
-from oneshot.lab import methods, shipped, study
+from oneshot.lab import methods, reporting, shipped, study
 from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
 from oneshot.policies import Policy
 from oneshot.protocol import ALL_ENVIRONMENTS, ENVIRONMENTS
-from oneshot.storage.writing import atomic_path, write_json
+from oneshot.storage.writing import write_json
 
 REFERENCE_ENV = "Pendulum-v1"
 """The task small enough to solve by dynamic programming (``oneshot.optimal_pendulum``)."""
@@ -139,7 +138,7 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
                   concurrency=1, desc="timing")
     results = summarise(out, budget, envs)
     write_json(out / "results.json", results)
-    write_tables(out, results)
+    reporting.write_tables(out, results, LABELS)
     return results
 
 
@@ -401,58 +400,3 @@ def load_results(path: Path) -> dict:
             if not row or not np.isfinite(row.get("mean", np.nan)):
                 raise OneshotError(f"{path}: {env_id} lacks a finite result for {method}")
     return record
-
-
-# --- the tables ----------------------------------------------------------------
-
-
-def table1_rows(entry: dict) -> list[tuple[str, dict]]:
-    """One environment's rows of Table 1: every method, then the reference where there is one."""
-    reference = [("optimal", entry["optimal"])] if "optimal" in entry else []
-    return [*entry["methods"].items(), *reference]
-
-
-def table1_markdown(results: dict) -> str:
-    """Table 1 as a bare Markdown pipe table, methods named by :data:`LABELS`.
-
-    Nothing but the table (no heading), so a page can put it under a caption of its own.
-    """
-    lines = ["| environment | method | mean ± std over episodes | std over seeds | 95% interval "
-             "| seeds × episodes |", "|" + " --- |" * 6]
-    for env_id, entry in results["environments"].items():
-        for method, row in table1_rows(entry):
-            lines.append(f"| {env_id} | {LABELS[method]} | {row['mean']:.2f} ± "
-                         f"{row['std_episodes']:.2f} | {row['std_seeds']:.2f} | "
-                         f"[{row['ci95'][0]:.1f}, {row['ci95'][1]:.1f}] | "
-                         f"{len(row['returns'])} × {len(row['returns'][0])} |")
-    return "\n".join(lines) + "\n"
-
-
-def write_tables(out: Path, results: dict) -> None:
-    """Tables 1 and 2 as CSV and Markdown beside the results."""
-    mark = " (quick)" if results["quick"] else ""
-    table1 = [["environment", "method", "mean", "std over episodes", "std over seeds",
-               "ci95 low", "ci95 high", "seeds", "episodes per seed"]]
-    table2 = [["environment", "method", "minutes for 1e7 iterations (mean)", "std", "runs",
-               "measured iterations per run", "iterations per second", "extrapolated"]]
-    for env_id, entry in results["environments"].items():
-        for method, row in table1_rows(entry):
-            table1.append([env_id, method, f"{row['mean']:.2f}", f"{row['std_episodes']:.2f}",
-                           f"{row['std_seeds']:.2f}", f"{row['ci95'][0]:.2f}",
-                           f"{row['ci95'][1]:.2f}", len(row["returns"]),
-                           len(row["returns"][0])])
-        for method, timing in entry["timing"].items():
-            rates = [r["iterations_per_second"] for r in timing["runs"]]
-            table2.append([env_id, method, f"{timing['minutes_mean']:.2f}",
-                           f"{timing['minutes_std']:.2f}", len(timing["runs"]),
-                           timing["runs"][0]["measured_iterations"], f"{np.mean(rates):.0f}",
-                           "yes" if timing["extrapolated"] else "no"])
-    for name, table in (("table1", table1), ("table2", table2)):
-        with atomic_path(out / f"{name}.csv") as tmp, tmp.open("w", newline="") as handle:
-            csv.writer(handle).writerows(table)
-    lines = ["| " + " | ".join(table2[0]) + " |", "|" + " --- |" * len(table2[0])]
-    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in table2[1:]]
-    for name, title, body in (("table1", "Table 1: mean return", table1_markdown(results)),
-                              ("table2", "Table 2: training minutes", "\n".join(lines) + "\n")):
-        with atomic_path(out / f"{name}.md") as tmp:
-            tmp.write_text(f"# {title}{mark}\n\n{body}")

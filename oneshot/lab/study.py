@@ -366,17 +366,5 @@ def load_study(folder: Path, part: str = "defaults") -> dict[str, list[dict]]:
                      for v in PARTS[part](env_id)] for env_id in VARIANTS}
 
 
-def markdown_name(name: str) -> str:
-    """A variant's name as a MyST table shows it, its powers of ten as math.
-
-    ``budget 10^6`` becomes ``budget $10^{6}$``, and ``3 x 10^5`` a product.
-    """
-    def power(match: re.Match) -> str:
-        factor = f"{match[1]} \\times " if match[1] else ""
-        return f"${factor}10^{{{match[2]}}}$"
-
-    return re.sub(r"(?:(\d+) x )?10\^(\d+)", power, name)
-
-
 def _slug(name: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-")

@@ -1,0 +1,187 @@
+"""The tables and quoted numbers of the book, made from committed results (chapters 4 to 7).
+
+The experiments write records; this module turns them into what a page
+shows: Markdown tables a chapter glues under a caption of its own
+(:func:`markdown_table`), the tables a run writes beside its results
+(``table1.md`` and ``table2.md``, with their CSV twins: :func:`write_tables`),
+and the names and lists the prose quotes.  Nothing here runs an experiment or
+reads a record; every function takes the results it formats.
+"""
+
+import csv
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from numbers import Integral, Real
+from pathlib import Path
+
+import numpy as np
+
+from oneshot.storage.writing import atomic_path
+
+
+@dataclass(frozen=True)
+class PlusMinus:
+    """A number and its spread, shown as ``mean ± spread``.
+
+    The spread is a standard deviation, or half the width of an interval
+    (:meth:`of_interval`).
+    """
+
+    mean: float
+    spread: float
+
+    @classmethod
+    def of_interval(cls, mean: float, interval: Sequence[float]) -> "PlusMinus":
+        """``mean ± half-width`` of an interval such as a 95% one, ``(low, high)``.
+
+        The half-width says how wide the interval is, not where it lies: a
+        bootstrap interval need not be centred on the mean, and a table that
+        must show where it lies shows an :class:`Interval` instead.
+        """
+        low, high = interval
+        return cls(mean, (high - low) / 2)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """An interval shown by its ends, ``[low, high]``."""
+
+    low: float
+    high: float
+
+
+Cell = str | int | float | PlusMinus | Interval | None
+"""What a table's cell may hold: text as it is, a number, a spread, an interval, or nothing."""
+
+_SEPARATORS = {"l": ":---", "c": ":---:", "r": "---:", "-": "---"}
+"""The separator under a column's header for each letter of ``align``: left, centre, right,
+and the renderer's default (left, in every renderer the book meets)."""
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Cell]],
+                   precision: int | Sequence[int] = 2, align: str | None = None,
+                   thousands: bool = False) -> str:
+    """A GitHub and MyST pipe table: the header, a separator, one line per row.
+
+    Numbers, spreads and intervals are written with ``precision`` decimals, one
+    for the whole table or one per column; integers are written whole.
+    ``align`` has a letter per column (``l``, ``c``, ``r``, or ``-`` for the
+    default); none leaves every column to the renderer.  ``thousands`` groups
+    digits by commas.  A ``|`` in a cell is escaped, so it cannot split the
+    cell in two.  The table ends with a newline and has no heading, so a page
+    can put it under a caption of its own.
+    """
+    columns = len(header)
+    digits = [precision] * columns if isinstance(precision, int) else list(precision)
+    separators = ["---"] * columns if align is None else [_SEPARATORS[a] for a in align]
+    if len(digits) != columns or len(separators) != columns:
+        raise ValueError(f"{columns} columns, {len(digits)} precisions and "
+                         f"{len(separators)} alignments")
+    lines = [_line(header), _line(separators)]
+    for number, row in enumerate(rows):
+        if len(row) != columns:
+            raise ValueError(f"row {number} has {len(row)} cells for {columns} columns: {row}")
+        lines.append(_line([_cell(value, places, thousands)
+                            for value, places in zip(row, digits, strict=True)]))
+    return "\n".join(lines) + "\n"
+
+
+def _line(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
+
+
+def _cell(value: Cell, places: int, thousands: bool) -> str:
+    group = "," if thousands else ""
+    if value is None:
+        return ""
+    if isinstance(value, PlusMinus):
+        return f"{value.mean:{group}.{places}f} ± {value.spread:{group}.{places}f}"
+    if isinstance(value, Interval):
+        return f"[{value.low:{group}.{places}f}, {value.high:{group}.{places}f}]"
+    # numpy's integers and floats count too; a bool is a word, not the number 1
+    if isinstance(value, Integral) and not isinstance(value, bool | np.bool_):
+        return f"{value:{group}d}"
+    if isinstance(value, Real) and not isinstance(value, bool | np.bool_):
+        return f"{value:{group}.{places}f}"
+    return str(value)
+
+
+def listing(words: Sequence[str]) -> str:
+    """Words as prose lists them: ``a``, ``a and b``, ``a, b and c``."""
+    if not words:
+        raise ValueError("an empty list has no words to join")
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
+def markdown_name(name: str) -> str:
+    """A study variant's name as a MyST table shows it, its powers of ten as math.
+
+    ``budget 10^6`` becomes ``budget $10^{6}$``, and ``3 x 10^5`` a product.
+    """
+    def power(match: re.Match) -> str:
+        factor = f"{match[1]} \\times " if match[1] else ""
+        return f"${factor}10^{{{match[2]}}}$"
+
+    return re.sub(r"(?:(\d+) x )?10\^(\d+)", power, name)
+
+
+# --- Tables 1 and 2 of a reproduction (``oneshot.lab.reproduce``) ------------------
+
+
+def table1_rows(entry: dict) -> list[tuple[str, dict]]:
+    """One environment's rows of Table 1: every method, then the reference where there is one."""
+    reference = [("optimal", entry["optimal"])] if "optimal" in entry else []
+    return [*entry["methods"].items(), *reference]
+
+
+def table1_markdown(results: dict, labels: Mapping[str, str]) -> str:
+    """Table 1 of a reproduction's results as a bare Markdown table, each method named by
+    ``labels`` (``oneshot.lab.reproduce.LABELS``).
+
+    Nothing but the table (no heading), so a page can put it under a caption of its own.
+    """
+    header = ["environment", "method", "mean ± std over episodes", "std over seeds",
+              "95% interval", "seeds × episodes"]
+    rows = [[env_id, labels[method], PlusMinus(row["mean"], row["std_episodes"]),
+             row["std_seeds"], Interval(*row["ci95"]),
+             f"{len(row['returns'])} × {len(row['returns'][0])}"]
+            for env_id, entry in results["environments"].items()
+            for method, row in table1_rows(entry)]
+    # the text columns' zeros are never used
+    return markdown_table(header, rows, precision=[0, 0, 2, 2, 1, 0])
+
+
+def write_tables(out: Path, results: dict, labels: Mapping[str, str]) -> None:
+    """Tables 1 and 2 of a reproduction's results as CSV and Markdown files in ``out``.
+
+    The CSV files name the methods as the results do, for a program to read;
+    ``table1.md`` names them by ``labels``.  A quick run's titles say so.
+    """
+    mark = " (quick)" if results["quick"] else ""
+    header1 = ["environment", "method", "mean", "std over episodes", "std over seeds",
+               "ci95 low", "ci95 high", "seeds", "episodes per seed"]
+    header2 = ["environment", "method", "minutes for 1e7 iterations (mean)", "std", "runs",
+               "measured iterations per run", "iterations per second", "extrapolated"]
+    table1: list[list[str | int]] = []
+    table2: list[list[str | int]] = []
+    for env_id, entry in results["environments"].items():
+        for method, row in table1_rows(entry):
+            table1.append([env_id, method, f"{row['mean']:.2f}", f"{row['std_episodes']:.2f}",
+                           f"{row['std_seeds']:.2f}", f"{row['ci95'][0]:.2f}",
+                           f"{row['ci95'][1]:.2f}", len(row["returns"]),
+                           len(row["returns"][0])])
+        for method, timing in entry["timing"].items():
+            rates = [r["iterations_per_second"] for r in timing["runs"]]
+            table2.append([env_id, method, f"{timing['minutes_mean']:.2f}",
+                           f"{timing['minutes_std']:.2f}", len(timing["runs"]),
+                           timing["runs"][0]["measured_iterations"], f"{np.mean(rates):.0f}",
+                           "yes" if timing["extrapolated"] else "no"])
+    for name, header, table in (("table1", header1, table1), ("table2", header2, table2)):
+        with atomic_path(out / f"{name}.csv") as tmp, tmp.open("w", newline="") as handle:
+            csv.writer(handle).writerows([header, *table])
+    for name, title, body in (
+            ("table1", "Table 1: mean return", table1_markdown(results, labels)),
+            ("table2", "Table 2: training minutes", markdown_table(header2, table2))):
+        with atomic_path(out / f"{name}.md") as tmp:
+            tmp.write_text(f"# {title}{mark}\n\n{body}")

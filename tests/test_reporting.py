@@ -1,0 +1,130 @@
+"""The tables and quoted numbers: Markdown that renders as meant, and a run's table files."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from markdown_it import MarkdownIt
+
+from oneshot import results_dir
+from oneshot.evaluate import return_statistics
+from oneshot.lab import reproduce
+from oneshot.lab.reporting import (
+    Interval,
+    PlusMinus,
+    listing,
+    markdown_name,
+    markdown_table,
+    table1_markdown,
+    write_tables,
+)
+
+
+def rendered(markdown: str) -> tuple[list[list[str]], list[str | None]]:
+    """The cells of a table as a Markdown renderer reads them, header first, and the
+    columns' alignments (the renderer of MyST, with GitHub's tables)."""
+    tokens = MarkdownIt("commonmark").enable("table").parse(markdown)
+    assert [t.type for t in tokens].count("table_open") == 1, markdown
+    rows, cells, alignments = [], [], []
+    for token in tokens:
+        if token.type == "tr_open":
+            cells = []
+        elif token.type in ("th_open", "td_open"):
+            cells.append("")
+            if token.type == "th_open":
+                style = token.attrGet("style")
+                alignments.append(str(style).removeprefix("text-align:") if style else None)
+        elif token.type == "inline":
+            cells[-1] = token.content
+        elif token.type == "tr_close":
+            rows.append(cells)
+    return rows, alignments
+
+
+def test_a_table_renders_its_cells_with_the_precision_asked_for():
+    table = markdown_table(
+        ["name", "mean", "spread", "interval", "count", "missing"],
+        [["a", 1.23456, PlusMinus(-2.0, 0.5), Interval(-3.14159, 2.71828), np.int64(100), None],
+         ["b", np.float32(0.5), PlusMinus.of_interval(10.0, (7.0, 12.0)), Interval(0, 1), 3,
+          "text"]],
+        precision=2)
+    rows, alignments = rendered(table)
+    assert rows == [["name", "mean", "spread", "interval", "count", "missing"],
+                    ["a", "1.23", "-2.00 ± 0.50", "[-3.14, 2.72]", "100", ""],
+                    ["b", "0.50", "10.00 ± 2.50", "[0.00, 1.00]", "3", "text"]]
+    assert alignments == [None] * 6
+    assert table.endswith(" |\n") and not table.startswith("#")
+
+
+def test_each_column_can_have_its_own_precision_alignment_and_grouped_digits():
+    table = markdown_table(["setting", "return", "interval"],
+                           [[300_000, 1234.5678, Interval(1000.04, 1500.06)], [True, 2.0, None]],
+                           precision=[0, 1, 0], align="lrc", thousands=True)
+    rows, alignments = rendered(table)
+    assert rows[1:] == [["300,000", "1,234.6", "[1,000, 1,500]"], ["True", "2.0", ""]]
+    assert alignments == ["left", "right", "center"]
+    assert markdown_table(["a", "b"], [], align="-r").splitlines()[1] == "| --- | ---: |"
+
+
+def test_a_pipe_in_a_cell_stays_in_its_cell():
+    rows, _ = rendered(markdown_table(["a | b", "c"], [["x | y", "$|x|$"]]))
+    assert rows == [["a | b", "c"], ["x | y", "$|x|$"]]
+
+
+def test_a_table_refuses_rows_and_settings_that_do_not_match_its_columns():
+    with pytest.raises(ValueError, match="row 1 has 1 cells for 2 columns"):
+        markdown_table(["a", "b"], [[1, 2], [3]])
+    with pytest.raises(ValueError, match="3 alignments"):
+        markdown_table(["a", "b"], [[1, 2]], align="lrr")
+    with pytest.raises(ValueError, match="1 precisions"):
+        markdown_table(["a", "b"], [[1, 2]], precision=[1])
+
+
+def test_a_list_is_joined_as_prose_joins_it():
+    assert listing(["a"]) == "a"
+    assert listing(["a", "b"]) == "a and b"
+    assert listing(["a", "b", "c"]) == "a, b and c"
+    with pytest.raises(ValueError):
+        listing([])
+
+
+def test_a_variants_powers_of_ten_become_math():
+    assert markdown_name("budget 10^6") == "budget $10^{6}$"
+    assert markdown_name("budget 3 x 10^5") == "budget $3 \\times 10^{5}$"
+    assert markdown_name("16 windows per update (batch 800)") == \
+        "16 windows per update (batch 800)"
+
+
+def test_table1_lists_the_reference_after_the_methods_where_there_is_one():
+    row = return_statistics([[1.0, 2.0]])
+    results = {"environments": {"Pendulum-v1": {"methods": {"trpo": row}, "optimal": row},
+                                "CartPole-v1": {"methods": {"trpo": row}}}}
+    labels = {"trpo": "the expert", "optimal": "the reference"}
+    rows, _ = rendered(table1_markdown(results, labels))
+    assert [cells[:2] for cells in rows[1:]] == [
+        ["Pendulum-v1", "the expert"], ["Pendulum-v1", "the reference"],
+        ["CartPole-v1", "the expert"]]
+    low, high = row["ci95"]
+    assert rows[1][2:] == [f"1.50 ± {row['std_episodes']:.2f}", "0.00",
+                           f"[{low:.1f}, {high:.1f}]", "1 × 2"]
+
+
+def test_the_table_files_of_a_run_hold_its_results(tmp_path):
+    results = json.loads((results_dir() / "reproduction" / "results.json").read_text())
+    results["quick"] = True
+    write_tables(tmp_path, results, reproduce.LABELS)
+    table1 = (tmp_path / "table1.md").read_text()
+    assert table1.startswith("# Table 1: mean return (quick)\n\n")
+    assert table1.removeprefix("# Table 1: mean return (quick)\n\n") == \
+        table1_markdown(results, reproduce.LABELS)
+    with (tmp_path / "table1.csv").open(newline="") as handle:
+        table = list(csv.reader(handle))
+    pendulum = results["environments"]["Pendulum-v1"]
+    assert table[1][:3] == ["Pendulum-v1", "trpo", f"{pendulum['methods']['trpo']['mean']:.2f}"]
+    assert len(table) == 1 + sum(len(entry["methods"]) + ("optimal" in entry)
+                                 for entry in results["environments"].values())
+    rows, _ = rendered((tmp_path / "table2.md").read_text().split("\n\n", 1)[1])
+    timing = pendulum["timing"]["gan"]
+    assert rows[2][:5] == ["Pendulum-v1", "gan", f"{timing['minutes_mean']:.2f}",
+                           f"{timing['minutes_std']:.2f}", str(len(timing["runs"]))]
