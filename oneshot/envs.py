@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, first_line
 
 # pygame, which draws the classic-control frames, opens an audio device on
 # import; on a headless machine that prints "XDG_RUNTIME_DIR is invalid" to
@@ -61,9 +61,7 @@ def _make(env_id: str, **kwargs) -> gym.Env:
         # a registered id whose entry point needs a package that is not installed
         # (jax, shimmy), a "module:Env" id whose module or class does not exist, or an
         # entry point whose import refuses the machine's settings (MuJoCo's, MUJOCO_GL=bogus)
-        first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
-        raise OneshotError(f"cannot make environment {env_id!r}: "
-                           f"{first_line or type(error).__name__}") from None
+        raise OneshotError(f"cannot make environment {env_id!r}: {first_line(error)}") from None
     space = env.observation_space
     if isinstance(space, gym.spaces.Box) and space.dtype != np.float32:
         # MuJoCo's observations are float64; the networks, the demonstrations and the

@@ -15,6 +15,22 @@ class OneshotError(ValueError):
     """A bad input: an unknown environment, a corrupt file, an out-of-range number."""
 
 
+def first_line(error: BaseException, typed: bool = False) -> str:
+    """``error`` as one line, to end a sentence about what went wrong.
+
+    The first non-blank line of its message (HDF5, torch and the compilers
+    write messages that span many lines), or the name of its type when the
+    message is empty.  With ``typed``, the type's name leads
+    (``"KeyError: 'x'"``), for a reader who needs to tell a timeout from a
+    crash.
+    """
+    text = str(error).strip()
+    if not text:
+        return type(error).__name__
+    line = text.splitlines()[0]
+    return f"{type(error).__name__}: {line}" if typed else line
+
+
 def check_setting_types(settings: object) -> None:
     """A clear error unless every field of the dataclass ``settings`` has its declared type.
 

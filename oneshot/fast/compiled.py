@@ -18,6 +18,8 @@ from collections.abc import Callable
 
 import torch
 
+from oneshot.errors import first_line
+
 COMPILE_FROM = 5_000_000
 """Samples per seed from which a run compiles its update by default: below, a
 compilation from scratch would take longer than it saves (its seconds, and the
@@ -68,7 +70,7 @@ class Update:
 def _warn_once(error: Exception) -> None:
     global _warned
     if not _warned:
-        reason = str(error).strip().splitlines()[0][:160] if str(error).strip() else ""
-        print(f"oneshot: torch.compile is unavailable here ({type(error).__name__}: {reason}); "
+        reason = first_line(error, typed=True)[:200]  # a compiler's line can be a page long
+        print(f"oneshot: torch.compile is unavailable here ({reason}); "
               "training eagerly, about 3 times slower", file=sys.stderr)
         _warned = True

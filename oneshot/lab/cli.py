@@ -19,7 +19,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, first_line
 from oneshot.protocol import (
     ALL_ENVIRONMENTS,
     ENVIRONMENTS,
@@ -701,7 +701,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MemoryError:
         return _fail(args, "out of memory; ask for fewer seeds, episodes or samples")
     except ImportError as error:  # torch's libraries fail to load under a small ulimit -v
-        return _fail(args, f"cannot load {error.name or 'a library'} ({_first_line(error)}); "
+        return _fail(args, f"cannot load {error.name or 'a library'} ({first_line(error)}); "
                      "is memory limited (ulimit -v) or the installation broken?")
     except KeyboardInterrupt:
         return _interrupted(args.command if args else None)
@@ -744,11 +744,6 @@ def _destination(args: argparse.Namespace | None) -> str:
     """What the command writes, for an error that names no file; empty if it writes nothing."""
     outputs = [getattr(args, name, None) for name in ("out", "export_minari")]
     return " or ".join(str(path) for path in outputs if path is not None)
-
-
-def _first_line(error: BaseException) -> str:
-    text = str(error).strip()
-    return text.splitlines()[0] if text else type(error).__name__
 
 
 def _fail(args: argparse.Namespace | None, message: str) -> int:

@@ -34,7 +34,7 @@ import numpy as np
 
 from oneshot.demos import Demonstration
 from oneshot.envs import EnvSpaces, env_spaces
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, first_line
 
 PREFIX = "minari:"
 """How a command line names a dataset folder where it would take a ``.npz`` file."""
@@ -165,7 +165,7 @@ def _reason(error: BaseException) -> str:
     number = _errno(error)
     if number is not None:
         return os.strerror(number)
-    return (str(error).strip().splitlines() or [type(error).__name__])[0]
+    return first_line(error)
 
 
 def _fsync(path: Path) -> None:
@@ -282,9 +282,8 @@ def _json_object(value: str | bytes | dict, what: str) -> dict | None:
         try:
             value = json.loads(value)
         except (ValueError, RecursionError) as error:  # bad JSON, bad UTF-8, deep nesting
-            first_line = (str(error).strip().splitlines() or [type(error).__name__])[0]
             raise OneshotError(f"unreadable Minari dataset: {what} is not JSON "
-                               f"({first_line})") from None
+                               f"({first_line(error)})") from None
     return value if isinstance(value, dict) else None
 
 
@@ -402,9 +401,8 @@ def _read_episodes(path: Path, total: int, spaces: EnvSpaces) -> list[Episode]:
             except OneshotError:
                 raise
             except Exception as error:  # h5py raises OSError, KeyError and more on damage
-                first_line = (str(error).strip().splitlines() or [type(error).__name__])[0]
                 raise OneshotError(f"unreadable Minari dataset: data/main_data.hdf5 is "
-                                   f"damaged ({first_line})") from None
+                                   f"damaged ({first_line(error)})") from None
 
 
 def _member(group, name: str, kind: type):

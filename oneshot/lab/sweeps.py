@@ -47,7 +47,7 @@ from typing import Protocol
 import torch
 from tqdm.auto import tqdm
 
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, first_line
 from oneshot.lab.provenance import code_record, cores, machine
 from oneshot.storage.writing import atomic_path, claim_folder, write_json
 
@@ -149,12 +149,6 @@ class Executor(Protocol):
         """Yield every unit with its outcome, in the order they finish."""
 
 
-def describe(error: BaseException) -> str:
-    """An exception as one line: its type and the first line of its message."""
-    lines = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
-
-
 # --- this machine ------------------------------------------------------------------------
 
 
@@ -215,7 +209,7 @@ class LocalExecutor:
                                 continue
                             outcome = f"its worker process died {ATTEMPTS} times"
                         except Exception as error:  # the task's own error, raised in the worker
-                            outcome = describe(error)
+                            outcome = first_line(error, typed=True)
                         yield unit, outcome
 
 
@@ -328,7 +322,8 @@ class RayExecutor:
                 "~/.ray/auth_token to ~/.ray/auth_token here") from None
         except (ConnectionError, RuntimeError, ValueError) as error:
             where = f"at {self.address}" if self.address else "on this machine"
-            raise OneshotError(f"cannot start Ray {where}: {describe(error)}") from None
+            raise OneshotError(f"cannot start Ray {where}: "
+                               f"{first_line(error, typed=True)}") from None
         self._head = context.address_info["gcs_address"]
         self.slots = int(ray.cluster_resources().get("CPU", 0))
         if not self.slots:
@@ -368,10 +363,10 @@ class RayExecutor:
                 try:
                     outcome: Outcome = ray.get(ref)
                 except ray.exceptions.RayTaskError as error:  # the task's own error
-                    outcome = describe(error.cause or error)
+                    outcome = first_line(error.cause or error, typed=True)
                 except ray.exceptions.RayError as error:  # its worker or node died, each try
                     self._check_head(patient=True)  # or the head did: then no unit failed
-                    outcome = f"{describe(error)} (after {ATTEMPTS} attempts)"
+                    outcome = f"{first_line(error, typed=True)} (after {ATTEMPTS} attempts)"
                 yield unit, outcome
         finally:
             if self._head_answers():  # Ctrl-C or an error: nothing may go on running for no one
@@ -448,7 +443,7 @@ def _check_reachable(address: str) -> None:
         socket.create_connection(_host_port(address), timeout=5).close()
     except OSError as error:
         raise OneshotError(f"no Ray head answers at {address} "
-                           f"({error.strerror or describe(error)})") from None
+                           f"({error.strerror or first_line(error, typed=True)})") from None
 
 
 def executor(name: str, address: str | None = None) -> Executor:
@@ -589,7 +584,7 @@ def read_record(path: Path) -> dict:
     try:
         record = json.loads(path.read_text())
     except (OSError, ValueError) as error:
-        raise OneshotError(f"{path}: unit unreadable ({describe(error)})") from None
+        raise OneshotError(f"{path}: unit unreadable ({first_line(error, typed=True)})") from None
     if not isinstance(record, dict) or not isinstance(record.get("unit"), dict):
         raise OneshotError(f"{path} is not a unit record of this runner (no unit key); "
                            "use another --out")

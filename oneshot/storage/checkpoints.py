@@ -22,7 +22,7 @@ from typing import Any, TypeVar
 
 import torch
 
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, first_line
 from oneshot.storage.reading import check_plain, open_archive, open_regular
 from oneshot.storage.writing import atomic_path
 
@@ -62,7 +62,7 @@ def save_checkpoint(
         try:
             torch.save(record, tmp)
         except RuntimeError as error:  # torch reports a failed write (a full disk) this way
-            raise OSError(f"cannot write {path}: {_first_line(error)}") from None
+            raise OSError(f"cannot write {path}: {first_line(error)}") from None
 
 
 def read_checkpoint(
@@ -90,7 +90,7 @@ def read_checkpoint(
             raise OneshotError(f"{path}: {_refusal(error)}") from None
         except (RuntimeError, EOFError, OSError, ValueError, KeyError, TypeError,
                 AttributeError, IndexError, zipfile.BadZipFile) as error:
-            raise OneshotError(f"{path}: not a readable checkpoint ({_first_line(error)})"
+            raise OneshotError(f"{path}: not a readable checkpoint ({first_line(error)})"
                                ) from None
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         raise OneshotError(f"{path}: not a oneshot policy checkpoint")
@@ -223,8 +223,3 @@ def without_retired(settings: dict[str, Any], retired: dict[str, Any], path: str
                                    f"supported (only {value!r})")
             del settings[name]
     return settings
-
-
-def _first_line(error: BaseException) -> str:
-    text = str(error).strip()
-    return text.splitlines()[0] if text else type(error).__name__
