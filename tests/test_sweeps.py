@@ -1,6 +1,7 @@
 """The one runner of every sweep on this machine's processes: keys, skips, refusals, failures,
 dead workers, a dead driver, Ctrl-C.  Its Ray executor is tested in test_ray.py."""
 
+import json
 import os
 import signal
 import subprocess
@@ -74,6 +75,26 @@ def test_units_are_written_once_skipped_when_done_and_refused_when_changed(tmp_p
     with pytest.raises(OneshotError, match="not a unit record"):
         run(tmp_path, squares(1))
     assert not list(tmp_path.rglob("*.tmp")), "no half-written file"
+
+
+def test_a_record_is_read_with_the_fields_its_reader_goes_on_to_use(tmp_path):
+    path = tmp_path / "units" / "u.json"
+    with pytest.raises(OneshotError, match="u.json: unit missing"):
+        sweeps.read_record(path)
+    path.parent.mkdir()
+    path.write_text(json.dumps({"returns": [1.5], "steps": "many", "unit": {"seconds": 7}}))
+    assert sweeps.read_record(path, returns=list, unit=dict)["returns"] == [1.5]
+    for wanted in ({"steps": int}, {"seconds": (int, float)}):
+        with pytest.raises(OneshotError, match=f"the unit's {next(iter(wanted))} is missing "
+                                               "or of the wrong type"):
+            sweeps.read_record(path, returns=list, **wanted)
+    assert sweeps.recorded_seconds(path) == 7.0
+    path.write_text(json.dumps({"returns": [1.5], "unit": {}}))
+    with pytest.raises(OneshotError, match="no unit.seconds"):
+        sweeps.recorded_seconds(path)
+    path.write_text('{"truncated')
+    with pytest.raises(OneshotError, match=r"unit unreadable \(JSONDecodeError: "):
+        sweeps.read_record(path)
 
 
 def test_a_unit_that_fails_is_reported_by_name_and_the_others_finish(tmp_path, capfd):

@@ -19,7 +19,6 @@ and the variants can run on a Ray cluster.
 """
 
 import functools
-import json
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -31,7 +30,7 @@ from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate_on
 from oneshot.lab import methods, shipped
-from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker
+from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
 
 BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
         "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
@@ -349,20 +348,9 @@ def chosen_variant(rows: list[dict], env_id: str) -> Variant:
     return next(v for v in candidates(env_id) if v.name == best)
 
 
-def read_row(path: Path) -> dict:
-    """One finished variant, checked to be a JSON object with returns."""
-    try:
-        row = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise OneshotError(f"{path}: not a readable study result ({error})") from None
-    if not isinstance(row, dict) or "returns" not in row:
-        raise OneshotError(f"{path}: not a study result")
-    return row
-
-
 def load_study(folder: Path, part: str = "defaults") -> dict[str, list[dict]]:
     """The committed study, in study order, for the chapter's tables and plots."""
-    return {env_id: [read_row(folder / env_id / f"{_slug(v.name)}.json")
+    return {env_id: [read_record(folder / env_id / f"{_slug(v.name)}.json", returns=list)
                      for v in PARTS[part](env_id)] for env_id in VARIANTS}
 
 

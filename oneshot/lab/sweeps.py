@@ -89,6 +89,10 @@ class Unit:
                           sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
+    def record_path(self, folder: Path) -> Path:
+        """Where the unit's record is in the sweep's ``folder``."""
+        return folder / f"{self.name}.json"
+
 
 def task_name(task: Task) -> str:
     """The name a unit's key and record give its task: ``oneshot.MODULE.FUNCTION``.
@@ -493,7 +497,7 @@ class Sweep:
         return self.executor.slots
 
     def path(self, unit: Unit) -> Path:
-        return self.folder / f"{unit.name}.json"
+        return unit.record_path(self.folder)
 
     def run(self, units: list[Unit], concurrency: int | None = None,
             desc: str = "units") -> dict[str, dict]:
@@ -579,10 +583,19 @@ class Sweep:
                                "use another --out or the same arguments")
 
 
-def read_record(path: Path) -> dict:
-    """A unit's record, checked to be a JSON object with its unit key."""
+def read_record(path: Path, **fields: type | tuple[type, ...]) -> dict:
+    """A unit's record, checked to be a JSON object with its unit key.
+
+    Every reader of the records reads them here: the sweep that resumes, the
+    study's tables, the reproduction's summary.  ``fields`` are the values the
+    reader goes on to use, each with its type (``returns=list``); a record
+    without one, or with one of another type (edited by hand, or written by
+    another version), is a clear error rather than a ``KeyError`` later.
+    """
     try:
         record = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise OneshotError(f"{path}: unit missing") from None
     except (OSError, ValueError) as error:
         raise OneshotError(f"{path}: unit unreadable ({first_line(error, typed=True)})") from None
     if not isinstance(record, dict) or not isinstance(record.get("unit"), dict):
@@ -592,6 +605,10 @@ def read_record(path: Path) -> dict:
     if not (isinstance(files, dict) and all(isinstance(digest, str) for digest in files.values())):
         raise OneshotError(f"{path}: its unit.files is not a table of file digests; "
                            "delete it to run the unit again")
+    for name, kind in fields.items():
+        if not isinstance(record.get(name), kind):
+            raise OneshotError(f"{path}: the unit's {name} is missing or of the wrong type; "
+                               "delete the file to run the unit again")
     return record
 
 
@@ -613,8 +630,7 @@ def longest_first(seconds: Sequence[float], slots: int) -> float:
 
 def recorded_seconds(path: Path) -> float:
     """How long the unit recorded at ``path`` took (its ``unit.seconds``)."""
-    record = json.loads(path.read_text())
-    unit = record.get("unit") if isinstance(record, dict) else None
-    if not isinstance(unit, dict) or not isinstance(unit.get("seconds"), int | float):
+    seconds = read_record(path)["unit"].get("seconds")
+    if not isinstance(seconds, int | float):
         raise OneshotError(f"{path} is not a unit record of oneshot.lab.sweeps (no unit.seconds)")
-    return float(unit["seconds"])
+    return float(seconds)
