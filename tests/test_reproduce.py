@@ -2,14 +2,15 @@
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
 
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, VALIDATION_SEED, return_statistics
-from oneshot.lab import reproduce, study
-from oneshot.lab.sweeps import Worker
+from oneshot.lab import methods, reproduce, shipped, study
+from oneshot.lab.sweeps import Worker, read_record
 
 TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         gan_timing_samples=2_000, trpo_timing_steps=2_048, gail_steps=2_048,
@@ -78,6 +79,41 @@ def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_pa
         reproduce.run(tmp_path, reproduce.QUICK, envs=("CartPole-v1",))
 
 
+@pytest.mark.parametrize("retrained", [False, True])
+def test_the_summary_reads_the_units_the_run_makes_under_the_names_they_are_made_with(
+        tmp_path, monkeypatch, retrained):
+    made = reproduce._unit
+    monkeypatch.setattr(reproduce, "_unit", lambda name: made(f"renamed/{name}"))
+    env_id = "Pendulum-v1"  # every kind of row: expert, imitators, GAIL, reference, timing
+    units = []
+    if retrained:
+        (tmp_path / "demos").mkdir()
+        shutil.copy(shipped.demo_path(env_id), tmp_path / "demos" / f"{env_id}.npz")
+        units.append(reproduce.expert_unit(env_id, TINY))
+    units += [*reproduce.training_units(tmp_path, env_id, TINY, retrained),
+              *reproduce.timing_units(tmp_path, env_id, TINY, retrained)]
+    for value, unit in enumerate(units):  # each unit's returns are its own number
+        imitator = unit.task is methods.imitation_task
+        shape = (TINY.seeds, TINY.episodes) if imitator else (TINY.episodes,)
+        record = {"returns": np.full(shape, float(value)).tolist(), "seconds": 60.0,
+                  "steps": 1, "curve": [], "samples": 1, "minutes_for_table2": float(value),
+                  "extrapolated": True, "iterations_per_second": 1.0, "measured_iterations": 1,
+                  "unit": {"name": unit.name}}
+        unit.record_path(tmp_path).parent.mkdir(parents=True, exist_ok=True)
+        unit.record_path(tmp_path).write_text(json.dumps(record))
+    value = {unit.name.removeprefix(made(f"renamed/{env_id}-")): float(k)
+             for k, unit in enumerate(units)}
+    results = reproduce.summarise(tmp_path, TINY, (env_id,), retrained)
+    assert sum(maker["units"] for maker in results["made_by"]) == len(units)
+    entry = results["environments"][env_id]
+    assert {row: entry["methods"][row]["mean"] for row in entry["methods"]} == {
+        **{row: value[row] for row in reproduce.table_methods(env_id) if row != "gail"},
+        "gail": np.mean([value[f"gail-seed{seed}"] for seed in reproduce.training_seeds(TINY)])}
+    assert entry["optimal"]["mean"] == value["optimal"]
+    assert {method: timing["minutes_mean"] for method, timing in entry["timing"].items()} == {
+        method: value[f"{method}-timing-run0"] for method in ("trpo", "gan")}
+
+
 def test_results_are_validated_before_use(tmp_path):
     path = tmp_path / "results.json"
     path.write_text(json.dumps({"schema": "something-else"}))
@@ -111,7 +147,7 @@ def test_the_study_resumes_and_refuses_a_changed_variant(tmp_path, monkeypatch):
     assert row["evaluation_seeds"] == {"first": VALIDATION_SEED, "count": 3}  # choices: validation
     assert row["unit"]["provenance"]["command"] == "study"
     assert study.run_study(tmp_path, ["CartPole-v1"], budget=budget) == rows
-    assert study.read_row(tmp_path / "CartPole-v1" / "tiny.json") == row
+    assert read_record(tmp_path / "CartPole-v1" / "tiny.json", returns=list) == row
     monkeypatch.setitem(study.VARIANTS, "CartPole-v1",
                         [study.Variant("tiny", changes={"samples": 3_000})])
     with pytest.raises(OneshotError, match=r"other settings \(config, settings\)"):

@@ -137,7 +137,7 @@ def run(out: Path, budget: Budget = FULL, envs: tuple[str, ...] = ENVIRONMENTS,
         sweep.run([unit for env_id in envs
                    for unit in timing_units(out, env_id, budget, retrain_expert)],
                   concurrency=1, desc="timing")
-    results = summarise(out, budget, envs)
+    results = summarise(out, budget, envs, retrain_expert)
     write_json(out / "results.json", results)
     write_tables(out, results)
     return results
@@ -178,56 +178,75 @@ def _demonstration(out: Path, env_id: str, retrained: bool) -> Demonstration:
 
 def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> list[Unit]:
     """The shipped expert's evaluation (unless retrained), each imitator's seeds and GAIL's."""
+    return [unit for units in _training_rows(out, env_id, budget, retrained).values()
+            for unit in units]
+
+
+def _training_rows(out: Path, env_id: str, budget: Budget, retrained: bool
+                   ) -> dict[str, list[Unit]]:
+    """:func:`training_units` by the row of Table 1 each one makes (``optimal`` is
+    Pendulum's reference), so that the summary reads exactly the units that ran."""
     demo = _demonstration(out, env_id, retrained)
     learns = {"env": env_id, "demo": demo.digest(), "evaluation_seeds": _test_episodes(budget)}
     inputs = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
-    units = []
+    rows = {}
     if not retrained:
-        units.append(Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
-                          {"env": env_id, "evaluation_seeds": _test_episodes(budget),
-                           "expert": shipped.expert_digest(env_id)}))
+        rows["trpo"] = [Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
+                             {"env": env_id, "evaluation_seeds": _test_episodes(budget),
+                              "expert": shipped.expert_digest(env_id)})]
     if env_id == REFERENCE_ENV:
-        units.append(Unit(_unit(f"{env_id}-optimal"), optimal_task,
-                          {"env": env_id, "grid": list(budget.optimal_grid),
-                           "evaluation_seeds": _test_episodes(budget)}))
+        rows["optimal"] = [Unit(_unit(f"{env_id}-optimal"), optimal_task,
+                                {"env": env_id, "grid": list(budget.optimal_grid),
+                                 "evaluation_seeds": _test_episodes(budget)})]
     seeds = training_seeds(budget)
     for row, (method, settings) in IMITATORS.items():
         if row not in table_methods(env_id):
             continue
-        units.append(methods.imitation_unit(
+        rows[row] = [methods.imitation_unit(
             _unit(f"{env_id}-{row}"), method, env_id, demo, seeds,
             {**settings, "samples": budget.samples},
             [_policy_path(env_id, row, s) for s in seeds], _test_episodes(budget),
-            inputs["provenance"]))
-    for seed in seeds:  # one unit per seed: each is minutes of acting in the environment
-        units.append(Unit(_unit(f"{env_id}-gail-seed{seed}"), methods.gail_task,
-                          {**learns, "seed": seed, "steps": budget.gail_steps,
-                           "config": methods.learner_config("gail", env_id, seed,
-                                                            budget.gail_steps),
-                           "policy": _policy_path(env_id, "gail", seed)},
-                          lambda s=seed: {**inputs, "provenance": {"seed": s,
-                                                                   "demo_seed": demo.seed}}))
-    return units
+            inputs["provenance"])]
+    # one unit per seed: each is minutes of acting in the environment
+    rows["gail"] = [Unit(_unit(f"{env_id}-gail-seed{seed}"), methods.gail_task,
+                         {**learns, "seed": seed, "steps": budget.gail_steps,
+                          "config": methods.learner_config("gail", env_id, seed,
+                                                           budget.gail_steps),
+                          "policy": _policy_path(env_id, "gail", seed)},
+                         lambda s=seed: {**inputs, "provenance": {"seed": s,
+                                                                  "demo_seed": demo.seed}})
+                    for seed in seeds]
+    return rows
 
 
 def timing_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> list[Unit]:
-    """Table 2's timed runs of TRPO and of the GAN (none for a task beyond the paper)."""
+    """Table 2's timed runs of TRPO and of the GAN (none for a task beyond the paper), the
+    two methods' runs taking turns."""
+    rows = _timing_rows(out, env_id, budget, retrained)
+    return [unit for turn in zip(*rows.values(), strict=True) for unit in turn]
+
+
+def _timing_rows(out: Path, env_id: str, budget: Budget, retrained: bool
+                 ) -> dict[str, list[Unit]]:
+    """:func:`timing_units` by the row of Table 2 each one makes."""
     if not timed(env_id):
-        return []
+        return {}
     demo = _demonstration(out, env_id, retrained)
-    units = []
-    for run_index in range(budget.timing_runs):
-        units.append(Unit(_unit(f"{env_id}-trpo-timing-run{run_index}"), trpo_timing_task,
-                          {"env": env_id, "run": run_index, "steps": budget.trpo_timing_steps,
-                           "config": methods.learner_config("trpo", env_id, run_index,
-                                                            budget.trpo_timing_steps)}))
-        units.append(Unit(_unit(f"{env_id}-gan-timing-run{run_index}"), gan_timing_task,
-                          {"env": env_id, "run": run_index, "demo": demo.digest(),
-                           "samples": budget.gan_timing_samples,
-                           "config": methods.imitation_config(
-                               "gan", env_id, {"samples": budget.gan_timing_samples})},
-                          lambda: {"demo": demo}))
-    return units
+    runs = range(budget.timing_runs)
+    return {
+        "trpo": [Unit(_unit(f"{env_id}-trpo-timing-run{run_index}"), trpo_timing_task,
+                      {"env": env_id, "run": run_index, "steps": budget.trpo_timing_steps,
+                       "config": methods.learner_config("trpo", env_id, run_index,
+                                                        budget.trpo_timing_steps)})
+                 for run_index in runs],
+        "gan": [Unit(_unit(f"{env_id}-gan-timing-run{run_index}"), gan_timing_task,
+                     {"env": env_id, "run": run_index, "demo": demo.digest(),
+                      "samples": budget.gan_timing_samples,
+                      "config": methods.imitation_config(
+                          "gan", env_id, {"samples": budget.gan_timing_samples})},
+                     lambda: {"demo": demo})
+                for run_index in runs],
+    }
 
 
 def load_policy(out: Path, env_id: str, method: str, seed: int) -> Policy:
@@ -279,10 +298,13 @@ def _timing(method: str, run_index: int, iterations: int, seconds: float) -> dic
 # --- the results file --------------------------------------------------------
 
 
-def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
+def summarise(out: Path, budget: Budget, envs: tuple[str, ...], retrained: bool = False
+              ) -> dict:
     """Collect the units into one results record (schema ``oneshot-reproduction/3``).
 
-    It is made of the units alone: ``made_by`` lists the commits and CPUs that
+    It reads the very units :func:`run` ran (with ``retrained``, the retrained
+    experts in place of the shipped one's evaluation), and nothing else.  It is
+    made of the units alone: ``made_by`` lists the commits and CPUs that
     made them, with how many units each, so a summary made again from the same
     units is the same file, stamped by no one.
 
@@ -295,68 +317,64 @@ def summarise(out: Path, budget: Budget, envs: tuple[str, ...]) -> dict:
     Pendulum's ``environments[env]["optimal"]`` is the dynamic-programming
     reference (``oneshot.optimal_pendulum``) over the same episodes.
     """
-    units = out / "units"
     results = {"schema": SCHEMA, "quick": budget.quick,
                "budget": json.loads(json.dumps(asdict(budget))),  # as the file will read
                "training_seeds": training_seeds(budget), "evaluation_seeds": _test_episodes(budget),
                "environments": {}}
     read: list[Path] = []
 
-    def read_unit(path: Path, returns: tuple[int, ...] | None = None,
+    def read_unit(unit: Unit, returns: tuple[int, ...] | None = None,
                   **fields: type | tuple[type, ...]) -> dict:
         """One finished unit, noted for ``made_by``.  A missing one is a clear error, and so
         is one (edited by hand, or by another version) whose returns are not finite numbers
         of the shape ``returns`` (episodes, or seeds by episodes), or without the ``fields``
         of these types that the results read."""
-        if not path.exists():
-            raise OneshotError(f"{path}: unit missing")
+        path = unit.record_path(out)
+        record = read_record(path, **fields)
         read.append(path)
-        record = read_record(path)
         if returns is not None:
             _check_returns(path, record.get("returns"), returns)
-        for name, kind in fields.items():
-            if not isinstance(record.get(name), kind):
-                raise OneshotError(f"{path}: the unit's {name} is missing or of the wrong type; "
-                                   "delete the file to run the unit again")
         return record
 
     number = (int, float)
     episodes, seeds = (budget.episodes,), (budget.seeds, budget.episodes)
     for env_id in envs:
+        rows = _training_rows(out, env_id, budget, retrained)
+        if retrained:
+            rows["trpo"] = [expert_unit(env_id, budget)]
         methods = {}
         for method in table_methods(env_id):
             if method == "gail":
-                runs = [read_unit(units / f"{env_id}-gail-seed{s}.json", episodes,
-                                  seconds=number, steps=int, curve=list)
-                        for s in training_seeds(budget)]
+                runs = [read_unit(unit, episodes, seconds=number, steps=int, curve=list)
+                        for unit in rows["gail"]]
                 row = return_statistics([run["returns"] for run in runs])
                 row["train_minutes"] = sum(run["seconds"] for run in runs) / 60
                 row["env_steps"] = [run["steps"] for run in runs]
                 row["curves"] = [run["curve"] for run in runs]
             elif method == "trpo":
-                row = return_statistics(
-                    [read_unit(units / f"{env_id}-trpo.json", episodes)["returns"]])
+                (expert,) = rows["trpo"]
+                row = return_statistics([read_unit(expert, episodes)["returns"]])
             else:
-                trained = read_unit(units / f"{env_id}-{method}.json", seeds,
-                                    seconds=number, samples=int)
+                (unit,) = rows[method]
+                trained = read_unit(unit, seeds, seconds=number, samples=int)
                 row = return_statistics(trained["returns"])
                 row["train_minutes"] = trained["seconds"] / 60
                 row["samples"] = trained["samples"]
             methods[method] = row
         timing = {}
-        for method in ("trpo", "gan") if timed(env_id) else ():
-            runs = [read_unit(units / f"{env_id}-{method}-timing-run{r}.json",
-                              minutes_for_table2=number, extrapolated=bool,
+        for method, units in _timing_rows(out, env_id, budget, retrained).items():
+            runs = [read_unit(unit, minutes_for_table2=number, extrapolated=bool,
                               iterations_per_second=number, measured_iterations=int)
-                    for r in range(budget.timing_runs)]
+                    for unit in units]
             minutes = [r["minutes_for_table2"] for r in runs]
             timing[method] = {"runs": runs, "minutes_mean": float(np.mean(minutes)),
                               "minutes_std": float(np.std(minutes)),
                               "extrapolated": any(r["extrapolated"] for r in runs)}
         results["environments"][env_id] = {"methods": methods, "timing": timing}
-        if env_id == REFERENCE_ENV:
+        if "optimal" in rows:
+            (reference,) = rows["optimal"]
             results["environments"][env_id]["optimal"] = return_statistics(
-                [read_unit(units / f"{env_id}-optimal.json", episodes)["returns"]])
+                [read_unit(reference, episodes)["returns"]])
     results["made_by"] = made_by(read)
     return results
 
