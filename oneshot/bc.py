@@ -14,6 +14,7 @@ As for the GAN, :func:`train_plain` is one seed written plainly and
 """
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import torch
@@ -64,15 +65,20 @@ class BCResult:
         return export_policy(self.generators[k], self.data, self.config)
 
 
-def supervised_loss(raw: torch.Tensor, expert: torch.Tensor, discrete: bool) -> torch.Tensor:
+def supervised_loss(raw: torch.Tensor, expert: torch.Tensor, discrete: bool,
+                    squash: Callable[[torch.Tensor], torch.Tensor] = torch.tanh
+                    ) -> torch.Tensor:
     """Cross-entropy against the expert's one-hot action, or squared error of the action.
 
     Over a batch of shape (B, features) a number; over (K, B, features), one per seed.
+    ``squash`` takes G's raw output to an action in [-1, 1]; the fast trainer
+    passes its cheaper tanh (``oneshot.fast.batched.tanh``), the one its
+    gradient is written for.
     """
     if discrete:
         per_sample = -(expert * torch.log_softmax(raw, -1)).sum(-1)
     else:
-        per_sample = ((torch.tanh(raw) - expert) ** 2).sum(-1)
+        per_sample = ((squash(raw) - expert) ** 2).sum(-1)
     return per_sample.mean(-1)
 
 

@@ -10,10 +10,12 @@ import torch._inductor.config
 from torch import nn
 
 from oneshot import bc, gan
+from oneshot.envs import env_spaces
 from oneshot.fast import batched
 from oneshot.fast import bc as fast_bc
 from oneshot.fast import gan as fast_gan
 from oneshot.fast.compiled import Update
+from oneshot.imitation import WindowBatches, initial_generator, prepare
 from oneshot.nets import mlp
 
 
@@ -79,6 +81,24 @@ def test_adam_follows_torch_optim_adam_over_a_thousand_steps():
 def test_the_fast_tanh_is_tanh():
     x = torch.linspace(-100, 100, 200_001)
     assert (batched.tanh(x) - torch.tanh(x)).abs().max() < 3e-7
+
+
+def test_the_fast_bc_update_reports_the_plain_supervised_loss(cartpole_demo, pendulum_demo):
+    for demo in (cartpole_demo, pendulum_demo):
+        config = bc.default_config(demo.env_id, window=10, windows_per_update=4)
+        spaces, data = env_spaces(demo.env_id), prepare(demo)
+        stack = batched.Stack((spaces.obs_dim, *config.hidden, spaces.act_dim))
+        G = initial_generator(config, 0)
+        g = stack.stack([G])
+        t = WindowBatches(config, demo, 0).next(config.batch_size)
+        *_, totals = fast_bc.update(config, spaces, stack, data, g, torch.zeros(2, *g.shape),
+                                    torch.tensor(1.0, dtype=torch.float64), torch.zeros(1), t[None])
+        raw, expert = G(data.states[t]), data.expert_actions[t]
+        assert totals.item() == pytest.approx(
+            bc.supervised_loss(raw, expert, spaces.discrete).item(), abs=1e-6)
+    # a Box action is squashed by the function given, the fast tanh for the fast update
+    assert bc.supervised_loss(raw, expert, False, squash=lambda x: x) == \
+        ((raw - expert) ** 2).sum(-1).mean(-1)
 
 
 @pytest.fixture

@@ -79,7 +79,7 @@ def test_units_are_written_once_skipped_when_done_and_refused_when_changed(tmp_p
 
 def test_a_record_is_read_with_the_fields_its_reader_goes_on_to_use(tmp_path):
     path = tmp_path / "units" / "u.json"
-    with pytest.raises(OneshotError, match="u.json: unit missing"):
+    with pytest.raises(OneshotError, match=r"u\.json: unit missing"):
         sweeps.read_record(path)
     path.parent.mkdir()
     path.write_text(json.dumps({"returns": [1.5], "steps": "many", "unit": {"seconds": 7}}))
@@ -90,7 +90,7 @@ def test_a_record_is_read_with_the_fields_its_reader_goes_on_to_use(tmp_path):
             sweeps.read_record(path, returns=list, **wanted)
     assert sweeps.recorded_seconds(path) == 7.0
     path.write_text(json.dumps({"returns": [1.5], "unit": {}}))
-    with pytest.raises(OneshotError, match="no unit.seconds"):
+    with pytest.raises(OneshotError, match=r"no unit\.seconds"):
         sweeps.recorded_seconds(path)
     path.write_text('{"truncated')
     with pytest.raises(OneshotError, match=r"unit unreadable \(JSONDecodeError: "):

@@ -12,7 +12,7 @@ from functools import partial
 import torch
 from tqdm.auto import tqdm
 
-from oneshot.bc import BCConfig, BCResult
+from oneshot.bc import BCConfig, BCResult, supervised_loss
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.fast.batched import Stack, adam, backward, forward, tanh
 from oneshot.fast.compiled import COMPILE_FROM, Update
@@ -79,12 +79,11 @@ def update(config: BCConfig, spaces: EnvSpaces, stack: Stack, data: DemoTensors,
     G = stack.layers(g)
     outputs = forward(G, s)
     raw = outputs[-1]
+    loss = supervised_loss(raw, expert, spaces.discrete, squash=tanh)
     if spaces.discrete:
-        loss = -(expert * torch.log_softmax(raw, -1)).sum(-1).mean(-1)
         grad_raw = torch.softmax(raw, -1) * expert.sum(-1, keepdim=True) - expert
     else:
         actions = tanh(raw)
-        loss = ((actions - expert) ** 2).sum(-1).mean(-1)
         grad_raw = 2 * (actions - expert) * (1 - actions ** 2)
     grad, _ = backward(G, outputs, grad_raw / t.shape[1])
     g, moments = adam(g, grad, moments, step, config.learning_rate)
