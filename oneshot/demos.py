@@ -17,7 +17,7 @@ import json
 import math
 import zipfile
 import zlib
-from collections.abc import Container, Iterable, Iterator
+from collections.abc import Callable, Container, Iterable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -289,13 +289,16 @@ _FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def play_episode(
-    env: gym.Env, policy: Policy, seed: int, render: Container[int] = ()
+    env: gym.Env, policy: Policy, seed: int, render: Container[int] = (),
+    at_end: Callable[[np.ndarray, bool], object] | None = None,
 ) -> Iterator[tuple[np.ndarray, np.ndarray, float, np.ndarray | None]]:
     """Yield (s_t, a_t, r_t, frame of s_t) for one episode from ``reset(seed=seed)``.
 
     The episode ends when the environment terminates it (CartPole's pole
     falls) or truncates it at the time limit T.  The frame is None unless t
     is in ``render`` (the env must then be made with ``render_mode="rgb_array"``).
+    ``at_end``, if given, is then called with s_T and whether the episode was
+    terminated, while ``env`` is still in s_T (chapter 7 asks it why it ended).
     """
     obs, _ = env.reset(seed=seed)
     done, t = False, 0
@@ -305,6 +308,8 @@ def play_episode(
         next_obs, reward, terminated, truncated, _ = env.step(action)
         yield obs, action, float(reward), frame
         obs, done, t = next_obs, terminated or truncated, t + 1
+    if at_end is not None:
+        at_end(obs, terminated)
 
 
 def visited_states(env_id: str, policy: Policy, seeds: Iterable[int]) -> np.ndarray:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oneshot.demos import Demonstration
+from oneshot.demos import Demonstration, play_episode
 from oneshot.envs import make_env
 from oneshot.errors import OneshotError
 from oneshot.policies import Policy
@@ -68,20 +68,20 @@ def unhealthy_reasons(env) -> list[str]:
 def play_until_it_ends(env_id: str, policy: Policy, seed: int) -> Ending:
     """Play ``policy`` from ``reset(seed=seed)`` on a Hopper and say what ended the episode.
 
-    Where more than one condition fails at the last step, the first of height,
-    angle and range is named.
+    The episode is ``oneshot.demos.play_episode``'s; where more than one
+    condition fails at the last step, the first of height, angle and range is
+    named.
     """
     env = make_env(env_id, seed=seed)
-    observation, _ = env.reset(seed=seed)
-    observations, total, terminated, truncated = [observation], 0.0, False, False
-    while not (terminated or truncated):
-        action = np.asarray(policy(observation[None].astype(np.float32)))[0]
-        observation, reward, terminated, truncated, _ = env.step(action)
-        observations.append(observation)
-        total += float(reward)
-    reason = unhealthy_reasons(env)[0] if terminated else TIME_LIMIT
+    end: list = []
+
+    def ended(last: np.ndarray, terminated: bool) -> None:
+        end.extend([last, unhealthy_reasons(env)[0] if terminated else TIME_LIMIT])
+
+    states, _, rewards, _ = zip(*play_episode(env, policy, seed, at_end=ended), strict=True)
     env.close()
-    return Ending(seed, np.asarray(observations, dtype=np.float32), total, reason)
+    last, reason = end
+    return Ending(seed, np.asarray([*states, last], dtype=np.float32), sum(rewards, 0.0), reason)
 
 
 def distance_to_demonstration(observations: np.ndarray, demo: Demonstration) -> np.ndarray:

@@ -4,7 +4,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from oneshot.demos import Demonstration, record_demonstration
+from oneshot.demos import Demonstration, play_episode, record_demonstration
+from oneshot.envs import make_env
 from oneshot.errors import OneshotError
 from oneshot.policies import RandomPolicy
 from tests.conftest import lean_policy
@@ -16,6 +17,26 @@ def test_recording_is_deterministic_for_a_seed(cartpole_demo):
     np.testing.assert_array_equal(again.actions, cartpole_demo.actions)
     other = record_demonstration("CartPole-v1", lean_policy, seed=1)
     assert not np.array_equal(other.observations[0], cartpole_demo.observations[0])
+
+
+@pytest.mark.parametrize(("env_id", "action", "terminated"),
+                         [("CartPole-v1", 0, True), ("Pendulum-v1", [0.0], False)])
+def test_the_end_of_an_episode_is_handed_on_with_its_last_state(env_id, action, terminated):
+    env, ends = make_env(env_id), []
+
+    def at_end(last, was_terminated):
+        ends.append((last, was_terminated, np.array(env.unwrapped.state)))
+
+    steps = list(play_episode(env, lambda obs: np.array([action]), 3, at_end=at_end))
+    by_hand, _ = env.reset(seed=3)  # the same episode, stepped here
+    for state, _, _, _ in steps:
+        np.testing.assert_array_equal(state, by_hand)
+        by_hand, _, ended, _, _ = env.step(action)
+    ((last, was_terminated, state_then),) = ends
+    np.testing.assert_array_equal(last, by_hand)
+    np.testing.assert_array_equal(state_then, env.unwrapped.state)  # env was still in s_T
+    assert was_terminated is ended is terminated
+    assert len(steps) < 50 if terminated else len(steps) == 200  # the pole falls; the limit
 
 
 def test_recorded_arrays_have_the_documented_shapes(cartpole_demo, pendulum_demo):
