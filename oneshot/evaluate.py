@@ -77,8 +77,8 @@ class Evaluation:
 
     @property
     def seeds(self) -> dict:
-        """The episodes' reset seeds, ``{"first": seed, "count": episodes}``."""
-        return {"first": self.seed, "count": len(self.returns)}
+        """The episodes' reset seeds, as :func:`episode_seeds` names them."""
+        return episode_seeds(self.seed, len(self.returns))
 
     @property
     def mean(self) -> float:
@@ -143,9 +143,16 @@ def evaluate(
     return Evaluation(env_id, seed, returns, lengths)
 
 
+def episode_seeds(first: int, count: int) -> dict:
+    """``count`` episodes from the reset seeds ``first``, ``first + 1``, ..., as every record
+    names them: ``{"first": first, "count": count}`` (the settings of a unit, and so its key,
+    hold this very dictionary)."""
+    return {"first": first, "count": count}
+
+
 def evaluate_on(env_id: str, policy: Policy, episodes: dict, progress: bool = False
                 ) -> Evaluation:
-    """:func:`evaluate` on the episodes a record names, ``{"first": seed, "count": n}``."""
+    """:func:`evaluate` on the episodes a record names (:func:`episode_seeds`)."""
     return evaluate(env_id, policy, episodes=episodes["count"], seed=episodes["first"],
                     progress=progress)
 

@@ -3,7 +3,7 @@ import pytest
 
 from oneshot.demos import record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import evaluate
+from oneshot.evaluate import episode_seeds, evaluate, evaluate_on
 from oneshot.policies import RandomPolicy
 from tests.conftest import lean_policy
 
@@ -24,6 +24,15 @@ def test_evaluation_is_repeatable_and_summarised(env_id):
     assert len(summary["returns"]) == 10
     assert summary["mean"] == pytest.approx(np.mean(summary["returns"]))
     assert summary["std"] == pytest.approx(np.std(summary["returns"]))
+
+
+def test_a_block_of_episodes_is_named_by_its_first_seed_and_count_and_played_as_named():
+    block = episode_seeds(100, 7)
+    assert block == {"first": 100, "count": 7} and list(block) == ["first", "count"]
+    played = evaluate_on("CartPole-v1", lean_policy, block)
+    assert played.seeds == block
+    np.testing.assert_array_equal(
+        played.returns, evaluate("CartPole-v1", lean_policy, episodes=7, seed=100).returns)
 
 
 def test_more_episodes_than_run_at_once_keep_their_seeds():

@@ -19,7 +19,7 @@ import torch._dynamo
 from oneshot import gan, trpo
 from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces
-from oneshot.evaluate import EPISODES, TEST_SEED, evaluate
+from oneshot.evaluate import EPISODES, TEST_SEED, episode_seeds, evaluate
 from oneshot.fast import gan as fast_gan
 from oneshot.imitation import discriminator_loss, prepare
 from oneshot.lab import shipped
@@ -32,7 +32,7 @@ TRPO_TARGETS = {
 }
 
 
-EVALUATION_SEEDS = {"first": TEST_SEED, "count": EPISODES}
+EVALUATION_SEEDS = episode_seeds(TEST_SEED, EPISODES)
 """The episodes every benchmark scores its policies on (it chooses nothing)."""
 
 

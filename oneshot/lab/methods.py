@@ -141,7 +141,7 @@ def imitation_unit(name: str, method: str, env_id: str, demo: Demonstration,
                    evaluation_seeds: dict | None, provenance: dict) -> Unit:
     """The unit of work that :func:`imitation_task` runs: its key holds every setting of
     ``method`` (:func:`imitation_config`), the demonstration's digest and the episodes
-    every policy is scored on, ``{"first": seed, "count": episodes}`` (None: none)."""
+    every policy is scored on, as ``oneshot.evaluate.episode_seeds`` names them (None: none)."""
     unit_settings = {"env": env_id, "method": method, "seeds": list(seeds), "settings": settings,
                      "config": imitation_config(method, env_id, settings),
                      "evaluation_seeds": evaluation_seeds, "policies": list(policies),

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from oneshot.evaluate import evaluation_starts
+from oneshot.evaluate import episode_seeds, evaluation_starts
 
 CPUINFO = Path("/proc/cpuinfo")
 """Where Linux describes the CPU; elsewhere the CPU fields say "unknown"."""
@@ -117,7 +117,7 @@ def demonstration_record(command: str) -> dict:
 
 
 def evaluation_blocks() -> dict:
-    """Every test and every validation episode the code can play, each block
-    ``{"first": seed, "count": episodes}``."""
-    return {name: {"first": starts.start, "count": len(starts)}
+    """Every test and every validation episode the code can play, each block as
+    ``oneshot.evaluate.episode_seeds`` names it."""
+    return {name: episode_seeds(starts.start, len(starts))
             for name, starts in zip(("test", "validation"), evaluation_starts(), strict=True)}

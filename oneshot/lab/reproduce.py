@@ -34,7 +34,7 @@ import numpy as np
 from oneshot import gan, optimal_pendulum, paper, symmetry, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import TEST_SEED, evaluate_on, return_statistics
+from oneshot.evaluate import TEST_SEED, episode_seeds, evaluate_on, return_statistics
 from oneshot.fast import gan as fast_gan
 from oneshot.lab import methods, shipped, study
 from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
@@ -157,7 +157,7 @@ def training_seeds(budget: Budget) -> list[int]:
 
 
 def _test_episodes(budget: Budget) -> dict:
-    return {"first": TEST_SEED, "count": budget.episodes}
+    return episode_seeds(TEST_SEED, budget.episodes)
 
 
 def expert_unit(env_id: str, budget: Budget) -> Unit:

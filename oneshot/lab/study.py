@@ -28,7 +28,7 @@ import numpy as np
 from oneshot import trpo
 from oneshot.demos import Demonstration, record_demonstration
 from oneshot.errors import OneshotError
-from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate_on
+from oneshot.evaluate import EPISODES, VALIDATION_SEED, episode_seeds, evaluate_on
 from oneshot.lab import methods, shipped
 from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
 
@@ -255,7 +255,7 @@ def variant_unit(env_id: str, variant: Variant, budget: StudyBudget = FULL_BUDGE
     settings = variant.spec(env_id, budget.seeds)
     samples = max(1, settings["settings"]["samples"] // budget.samples_divisor)
     settings["settings"] = {**settings["settings"], "samples": samples}
-    settings["evaluation_seeds"] = {"first": VALIDATION_SEED, "count": budget.episodes}
+    settings["evaluation_seeds"] = episode_seeds(VALIDATION_SEED, budget.episodes)
     settings["config"] = methods.imitation_config(_method(settings), env_id,
                                                   _trained(settings))
     settings["sources"] = demonstration_sources(env_id)
