@@ -46,7 +46,7 @@ from typing import Protocol
 import torch
 from tqdm.auto import tqdm
 
-from oneshot.errors import OneshotError
+from oneshot.errors import OneshotError, first_line
 from oneshot.lab.provenance import code_record, cores, machine
 from oneshot.storage.writing import atomic_path, claim_folder, write_json
 
@@ -87,6 +87,10 @@ class Unit:
         text = json.dumps({"task": task_name(self.task), "settings": self.settings},
                           sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
+
+    def record_path(self, folder: Path) -> Path:
+        """Where the unit's record is in the sweep's ``folder``."""
+        return folder / f"{self.name}.json"
 
 
 def task_name(task: Task) -> str:
@@ -146,12 +150,6 @@ class Executor(Protocol):
     def run(self, units: list[Unit], concurrency: int, progress: bool
             ) -> Iterator[tuple[Unit, Outcome]]:
         """Yield every unit with its outcome, in the order they finish."""
-
-
-def describe(error: BaseException) -> str:
-    """An exception as one line: its type and the first line of its message."""
-    lines = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
 
 
 # --- this machine ------------------------------------------------------------------------
@@ -214,7 +212,7 @@ class LocalExecutor:
                                 continue
                             outcome = f"its worker process died {ATTEMPTS} times"
                         except Exception as error:  # the task's own error, raised in the worker
-                            outcome = describe(error)
+                            outcome = first_line(error, typed=True)
                         yield unit, outcome
 
 
@@ -321,7 +319,8 @@ class RayExecutor:
                 "~/.ray/auth_token to ~/.ray/auth_token here") from None
         except (ConnectionError, RuntimeError, ValueError) as error:
             where = f"at {self.address}" if self.address else "on this machine"
-            raise OneshotError(f"cannot start Ray {where}: {describe(error)}") from None
+            raise OneshotError(f"cannot start Ray {where}: "
+                               f"{first_line(error, typed=True)}") from None
         self._head = context.address_info["gcs_address"]
         self.slots = int(ray.cluster_resources().get("CPU", 0))
         if not self.slots:
@@ -361,10 +360,10 @@ class RayExecutor:
                 try:
                     outcome: Outcome = ray.get(ref)
                 except ray.exceptions.RayTaskError as error:  # the task's own error
-                    outcome = describe(error.cause or error)
+                    outcome = first_line(error.cause or error, typed=True)
                 except ray.exceptions.RayError as error:  # its worker or node died, each try
                     self._check_head(patient=True)  # or the head did: then no unit failed
-                    outcome = f"{describe(error)} (after {ATTEMPTS} attempts)"
+                    outcome = f"{first_line(error, typed=True)} (after {ATTEMPTS} attempts)"
                 yield unit, outcome
         finally:
             if self._head_answers():  # Ctrl-C or an error: nothing may go on running for no one
@@ -441,7 +440,7 @@ def _check_reachable(address: str) -> None:
         socket.create_connection(_host_port(address), timeout=5).close()
     except OSError as error:
         raise OneshotError(f"no Ray head answers at {address} "
-                           f"({error.strerror or describe(error)})") from None
+                           f"({error.strerror or first_line(error, typed=True)})") from None
 
 
 def executor(name: str, address: str | None = None) -> Executor:
@@ -491,7 +490,7 @@ class Sweep:
         return self.executor.slots
 
     def path(self, unit: Unit) -> Path:
-        return self.folder / f"{unit.name}.json"
+        return unit.record_path(self.folder)
 
     def run(self, units: list[Unit], concurrency: int | None = None,
             desc: str = "units") -> dict[str, dict]:
@@ -577,12 +576,21 @@ class Sweep:
                                "use another --out or the same arguments")
 
 
-def read_record(path: Path) -> dict:
-    """A unit's record, checked to be a JSON object with its unit key."""
+def read_record(path: Path, **fields: type | tuple[type, ...]) -> dict:
+    """A unit's record, checked to be a JSON object with its unit key.
+
+    Every reader of the records reads them here: the sweep that resumes, the
+    study's tables, the reproduction's summary.  ``fields`` are the values the
+    reader goes on to use, each with its type (``returns=list``); a record
+    without one, or with one of another type (edited by hand, or written by
+    another version), is a clear error rather than a ``KeyError`` later.
+    """
     try:
         record = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise OneshotError(f"{path}: unit missing") from None
     except (OSError, ValueError) as error:
-        raise OneshotError(f"{path}: unit unreadable ({describe(error)})") from None
+        raise OneshotError(f"{path}: unit unreadable ({first_line(error, typed=True)})") from None
     if not isinstance(record, dict) or not isinstance(record.get("unit"), dict):
         raise OneshotError(f"{path} is not a unit record of this runner (no unit key); "
                            "use another --out")
@@ -590,6 +598,10 @@ def read_record(path: Path) -> dict:
     if not (isinstance(files, dict) and all(isinstance(digest, str) for digest in files.values())):
         raise OneshotError(f"{path}: its unit.files is not a table of file digests; "
                            "delete it to run the unit again")
+    for name, kind in fields.items():
+        if not isinstance(record.get(name), kind):
+            raise OneshotError(f"{path}: the unit's {name} is missing or of the wrong type; "
+                               "delete the file to run the unit again")
     return record
 
 
@@ -611,8 +623,7 @@ def longest_first(seconds: Sequence[float], slots: int) -> float:
 
 def recorded_seconds(path: Path) -> float:
     """How long the unit recorded at ``path`` took (its ``unit.seconds``)."""
-    record = json.loads(path.read_text())
-    unit = record.get("unit") if isinstance(record, dict) else None
-    if not isinstance(unit, dict) or not isinstance(unit.get("seconds"), int | float):
+    seconds = read_record(path)["unit"].get("seconds")
+    if not isinstance(seconds, int | float):
         raise OneshotError(f"{path} is not a unit record of oneshot.lab.sweeps (no unit.seconds)")
-    return float(unit["seconds"])
+    return float(seconds)
