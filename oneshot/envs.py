@@ -124,7 +124,7 @@ def make_env(env_id: str, seed: int | None = None, render_mode: str | None = Non
     return env
 
 
-def make_vector_env(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
+def make_vector_env(env_id: str, num_envs: int) -> gym.vector.SyncVectorEnv:
     """Make ``num_envs`` copies of ``env_id`` stepped together in this process.
 
     Autoreset is SAME_STEP: the step that ends an episode already returns the

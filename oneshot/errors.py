@@ -10,12 +10,16 @@ import dataclasses
 import types
 import typing
 
+if typing.TYPE_CHECKING:
+    # the protocol every dataclass meets, declared by typeshed only
+    from _typeshed import DataclassInstance
+
 
 class OneshotError(ValueError):
     """A bad input: an unknown environment, a corrupt file, an out-of-range number."""
 
 
-def check_setting_types(settings: object) -> None:
+def check_setting_types(settings: "DataclassInstance") -> None:
     """A clear error unless every field of the dataclass ``settings`` has its declared type.
 
     Settings come from the command line, from code and from checkpoints; a
@@ -46,6 +50,8 @@ def _has_type(value: object, hint: object) -> bool:
         return any(_has_type(value, option) for option in typing.get_args(hint))
     if hint is type(None):
         return value is None
+    # what is left is a class (str, a nested dataclass); any other hint is a bug in a settings class
+    assert isinstance(hint, type), f"unsupported setting type {hint}"
     return isinstance(value, hint)
 
 

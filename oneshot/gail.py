@@ -149,6 +149,9 @@ class Discriminator(nn.Module):
     environment applied, the same kind of action the demonstration holds.
     """
 
+    state_mean: torch.Tensor
+    state_std: torch.Tensor
+
     def __init__(self, spaces: EnvSpaces, hidden: tuple[int, ...]):
         super().__init__()
         self.spaces = spaces
@@ -265,8 +268,10 @@ def train(config: GAILConfig, demos: Demonstrations, progress: bool = False) -> 
     (:class:`AdversarialReward`), and learns from D's reward.
     """
     check_demonstrations(demos, config.env_id)
+    assert config.policy is not None  # GAILConfig.__post_init__ always fills it in
     agent = trpo.train(config.policy, progress=progress,
                        reward=partial(AdversarialReward, config, demos))
+    assert isinstance(agent.learned_reward, AdversarialReward)  # the reward made just above
     return GAILResult(config, agent, agent.learned_reward.discriminator)
 
 

@@ -31,6 +31,9 @@ from oneshot.storage.checkpoints import (
 class Generator(nn.Module):
     """One trained G with its input standardisation: raw outputs from raw states."""
 
+    state_mean: torch.Tensor
+    state_std: torch.Tensor
+
     def __init__(self, spaces: EnvSpaces, hidden: tuple[int, ...]):
         super().__init__()
         self.hidden = tuple(hidden)
@@ -55,6 +58,7 @@ class GeneratorPolicy:
         if self.spaces.discrete:
             return raw.argmax(-1).numpy()
         low, high = self.spaces.action_low, self.spaces.action_high
+        assert low is not None and high is not None  # a Box action space has both bounds
         return (low + (np.tanh(raw.numpy()) + 1) / 2 * (high - low)).astype(np.float32)
 
 

@@ -5,7 +5,7 @@ from here, so a typo can only be made once.  They are the paper's, copied
 from its text; nothing in this module was measured by this repository.
 """
 
-from typing import NamedTuple
+from typing import NamedTuple, TypedDict
 
 
 class Score(NamedTuple):
@@ -36,7 +36,14 @@ TABLE2_ITERATIONS = 10_000_000
 MACHINE = "Intel i7-8750H @ 2.20GHz, 16 GB RAM"
 """The personal computer the paper's times were measured on."""
 
-NETWORK = {"hidden": (32, 32), "learning_rate": 3e-4}
+class Network(TypedDict):
+    """A network's shape and its learning rate, each under its own type."""
+
+    hidden: tuple[int, ...]
+    learning_rate: float
+
+
+NETWORK: Network = {"hidden": (32, 32), "learning_rate": 3e-4}
 """G's and D's shape and Adam's learning rate, as the paper fixes them."""
 
 

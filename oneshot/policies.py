@@ -30,4 +30,5 @@ class RandomPolicy:
         if self.spaces.discrete:
             return self.rng.integers(0, self.spaces.act_dim, size=n)
         low, high = self.spaces.action_low, self.spaces.action_high
+        assert low is not None and high is not None  # a Box action space has both bounds
         return self.rng.uniform(low, high, size=(n, self.spaces.act_dim)).astype(np.float32)

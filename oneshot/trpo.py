@@ -22,7 +22,7 @@ gradient, the line search, the value fit, and finally :func:`train`.
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -137,6 +137,10 @@ class ObservationNormalizer(nn.Module):
     Kept as buffers so they are saved in the expert's ``state_dict``.
     """
 
+    mean: torch.Tensor
+    var: torch.Tensor
+    count: torch.Tensor
+
     def __init__(self, obs_dim: int, enabled: bool = True):
         super().__init__()
         self.enabled = enabled
@@ -148,8 +152,8 @@ class ObservationNormalizer(nn.Module):
         """Merge a batch into the running moments (Chan et al.'s parallel formula)."""
         if not self.enabled:
             return
-        batch = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.mean.numel())
-        n, mean, var = len(batch), batch.mean(0), batch.var(0, unbiased=False)
+        rows = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.mean.numel())
+        n, mean, var = len(rows), rows.mean(0), rows.var(0, unbiased=False)
         total = self.count + n
         delta = mean - self.mean
         merged = self.var * self.count + var * n + delta**2 * self.count * n / total
@@ -202,6 +206,7 @@ class Actor(nn.Module):
         """KL(pi_old(.|s) || pi_new(.|s)) for every state in the batch."""
         if self.discrete:
             return (old.exp() * (old - new)).sum(-1)
+        assert old_log_std is not None  # a Gaussian's KL needs the old spread
         log_std = self.log_std
         return (
             log_std - old_log_std
@@ -344,7 +349,7 @@ def mean_kl(actor: Actor, obs, old_params, old_log_std) -> torch.Tensor:
     return actor.kl(old_params, actor.distribution(obs), old_log_std).mean()
 
 
-def flat_grad(output: torch.Tensor, params: list[torch.Tensor], **kwargs) -> torch.Tensor:
+def flat_grad(output: torch.Tensor, params: Sequence[torch.Tensor], **kwargs) -> torch.Tensor:
     return torch.cat([g.reshape(-1) for g in torch.autograd.grad(output, params, **kwargs)])
 
 
@@ -564,6 +569,8 @@ def policy_from_checkpoint(record: dict, settings: dict, path: str | Path) -> Ac
         ObservationNormalizer(spaces.obs_dim, config.normalize_observations)),
         record["state_dict"], path)
     actor, normalizer = modules["actor"], modules["normalizer"]
+    # a ModuleDict hands back plain Modules; these are the two policy_modules was given
+    assert isinstance(actor, Actor) and isinstance(normalizer, ObservationNormalizer)
     if not ((normalizer.var >= 0).all() and normalizer.count > 0):
         raise OneshotError(f"{path}: the observation normaliser's statistics are impossible")
     return ActorPolicy(spaces, actor, normalizer, record["provenance"])
@@ -595,7 +602,8 @@ def train(config: TRPOConfig, progress: bool = False,
     scaler = ReturnScaler(config.num_envs, config.gamma) if config.scale_rewards else None
 
     envs = make_vector_env(config.env_id, config.num_envs)
-    obs, _ = envs.reset(seed=training_resets(config.seed, config.num_envs))
+    # gymnasium declares the seeds list[int | None], which a list[int] is not (lists are invariant)
+    obs, _ = envs.reset(seed=training_resets(config.seed, config.num_envs))  # type: ignore[arg-type]
     normalizer.update(obs)
     running_returns = np.zeros(config.num_envs)
     batch_size = config.num_envs * config.rollout_steps
@@ -609,7 +617,7 @@ def train(config: TRPOConfig, progress: bool = False,
                                        running_returns)
         steps += batch_size
         normalizer.update(rollout.raw_observations)
-        learned = {}
+        learned: dict = {}
         if learned_reward is not None:
             rewards, learned = learned_reward(rollout)
             rollout = replace(rollout, rewards=rewards)

@@ -14,6 +14,7 @@ import os
 import re
 import stat
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -68,7 +69,7 @@ def check_plain(value: Any, name: str) -> None:
         if item is None or isinstance(item, bool | int | float | str):
             continue
         if isinstance(item, dict) and all(isinstance(key, str) for key in item):
-            children = item.values()
+            children: Iterable[object] = item.values()
         elif isinstance(item, list | tuple):
             children = item
         else:
@@ -116,12 +117,14 @@ def open_archive(file: BinaryIO, path: Path, what: str) -> zipfile.ZipFile:
     ``zipfile.ZipFile`` does.
     """
     # the record zipfile itself finds the table of contents by, read before the table is
-    end = zipfile._EndRecData(file)
+    # (private to zipfile, so typeshed does not declare it or its index)
+    end = zipfile._EndRecData(file)  # type: ignore[attr-defined]
     if end is None:
         raise zipfile.BadZipFile("File is not a zip file")
-    if end[zipfile._ECD_SIZE] > MAX_DIRECTORY:
+    size = end[zipfile._ECD_SIZE]  # type: ignore[attr-defined]
+    if size > MAX_DIRECTORY:
         raise OneshotError(f"{what} {path} declares a table of contents of "
-                           f"{end[zipfile._ECD_SIZE]} bytes, more than the {MAX_DIRECTORY} "
+                           f"{size} bytes, more than the {MAX_DIRECTORY} "
                            f"a {what} may have")
     file.seek(0)
     return zipfile.ZipFile(file)
