@@ -21,7 +21,7 @@ from collections.abc import Container, Iterable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -280,6 +280,7 @@ def _validate(demo: Demonstration, spaces: EnvSpaces) -> None:
                            "so their mean and spread cannot be computed")
     if not spaces.discrete:
         tolerance = 1e-6
+        assert spaces.action_low is not None and spaces.action_high is not None  # a Box's bounds
         low, high = spaces.action_low - tolerance, spaces.action_high + tolerance
         if np.any(act < low) or np.any(act > high):
             raise OneshotError(f"actions lie outside the action bounds of {spaces.env_id}")
@@ -300,7 +301,8 @@ def play_episode(
     obs, _ = env.reset(seed=seed)
     done, t = False, 0
     while not done:
-        frame = env.render() if t in render else None
+        # gymnasium types render() for every mode; in rgb_array mode it is one frame
+        frame = cast(np.ndarray, env.render()) if t in render else None
         action = np.asarray(policy(obs[None].astype(np.float32)))[0]
         next_obs, reward, terminated, truncated, _ = env.step(action)
         yield obs, action, float(reward), frame

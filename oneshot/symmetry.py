@@ -98,7 +98,9 @@ def transition_error(demo: Demonstration) -> float:
     env.reset(seed=0)
     worst = 0.0
     for t in range(len(demo) - 1):
-        env.unwrapped.state = SIMULATOR_STATE[demo.env_id](demo.observations[t])
+        # classic control keeps its simulator state in .state, which gymnasium.Env does not declare
+        state = SIMULATOR_STATE[demo.env_id](demo.observations[t])
+        env.unwrapped.state = state  # type: ignore[attr-defined]
         next_observation = env.step(demo.actions[t])[0]
         worst = max(worst, float(np.max(np.abs(next_observation - demo.observations[t + 1]))))
     env.close()

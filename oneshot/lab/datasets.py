@@ -310,6 +310,7 @@ def _check_metadata(metadata: dict, spaces: EnvSpaces) -> int:
         matches = (act.get("type") == "Discrete" and act.get("n") == spaces.act_dim
                    and act.get("start", 0) == 0)
     else:
+        assert spaces.action_low is not None and spaces.action_high is not None  # a Box's bounds
         matches = (act.get("type") == "Box" and act.get("shape") == [spaces.act_dim]
                    and _bounds(act.get("low"), spaces.action_low)
                    and _bounds(act.get("high"), spaces.action_high))
@@ -397,8 +398,9 @@ def _read_episodes(path: Path, total: int, spaces: EnvSpaces) -> list[Episode]:
                 if size > MAX_ARRAY_BYTES:
                     raise OneshotError(f"its episodes hold {size:,} bytes of arrays, more than "
                                        f"the {MAX_ARRAY_BYTES:,} a dataset may hold")
-                return [(*(a[()] for a in arrays_), _seed(group, k))
-                        for k, (group, arrays_) in enumerate(zip(groups, arrays, strict=True))]
+                read = enumerate(zip(groups, arrays, strict=True))
+                return [(obs[()], act[()], rew[()], _seed(group, k))
+                        for k, (group, (obs, act, rew)) in read]
             except OneshotError:
                 raise
             except Exception as error:  # h5py raises OSError, KeyError and more on damage

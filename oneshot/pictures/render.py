@@ -15,7 +15,7 @@ from matplotlib import animation
 from matplotlib.figure import Figure, SubFigure
 
 from oneshot.demos import play_episode
-from oneshot.envs import make_env
+from oneshot.envs import env_spaces, make_env
 from oneshot.policies import Policy
 
 
@@ -50,7 +50,7 @@ def render_episode(
     """
     env = make_env(env_id, seed=seed, render_mode="rgb_array")
     _follow_the_body(env)
-    wanted = range(env.spec.max_episode_steps) if frames_at is None else set(frames_at)
+    wanted = range(env_spaces(env_id).max_episode_steps) if frames_at is None else set(frames_at)
     steps = []
     for step in play_episode(env, policy, seed, render=wanted):
         steps.append(step)
