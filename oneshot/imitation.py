@@ -22,6 +22,7 @@ way, and the first two also train and ship the same generator G(s) -> a:
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from itertools import islice
+from typing import TypeVar
 
 import numpy as np
 import torch
@@ -75,7 +76,10 @@ class ImitationConfig:
         return self.window * self.windows_per_update
 
 
-def with_settings(config: ImitationConfig, overrides: dict) -> ImitationConfig:
+Config = TypeVar("Config", bound=ImitationConfig)
+
+
+def with_settings(config: Config, overrides: dict) -> Config:
     """``config`` with ``overrides``; a name that is not one of its settings is a clear error."""
     names = {field.name for field in fields(config)}
     if unknown := sorted(set(overrides) - names):

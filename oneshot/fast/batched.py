@@ -25,6 +25,7 @@ amplifies the last bit, so the two are compared with tolerances
 
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import Literal, overload
 
 import torch
 from torch import nn
@@ -103,6 +104,18 @@ def forward(layers: list[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor
         outputs.append(tanh(x) if i < len(layers) - 1 else x)
         x = outputs[-1]
     return outputs
+
+
+# the weights' gradient is there exactly when it is asked for
+@overload
+def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
+             grad_output: torch.Tensor, weights: Literal[True] = True
+             ) -> tuple[torch.Tensor, torch.Tensor]: ...
+
+
+@overload
+def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
+             grad_output: torch.Tensor, weights: Literal[False]) -> tuple[None, torch.Tensor]: ...
 
 
 def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
