@@ -12,6 +12,7 @@ import sys
 import tempfile
 import time
 from dataclasses import replace
+from typing import Any
 
 import torch
 import torch._dynamo
@@ -44,6 +45,7 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "") -> d
     recorded in the report's provenance.
     """
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
+    report: dict[str, Any]  # a JSON report: values of every kind
     report = {"benchmark": "trpo", "provenance": run_record(command),
               "evaluation_seeds": EVALUATION_SEEDS, "environments": {}}
     for env_id, (speed_target, return_target) in TRPO_TARGETS.items():
@@ -95,6 +97,7 @@ def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repe
 
     torch.set_num_threads(1)
     config = trpo.default_config(env_id, total_steps=steps)
+    report: dict[str, Any]  # a JSON report: values of every kind
     report = {"benchmark": "trpo-reference", "env": env_id, "steps": steps,
               "reference": "sb3-contrib TRPO " + metadata.version("sb3-contrib"),
               "settings": {k: v for k, v in vars(config).items() if k != "seed"},
@@ -121,6 +124,7 @@ def bench_trpo_against_reference(env_id: str, steps: int = REFERENCE_STEPS, repe
             start = time.perf_counter()
             reference.learn(steps, progress_bar=False)
             seconds = time.perf_counter() - start
+        assert reference.ep_info_buffer is not None  # learn() starts the buffer
         episodes = [info["r"] for info in reference.ep_info_buffer]
         ours_last = [r["mean_return"] for r in ours.curve[-5:] if r["mean_return"] is not None]
         report["runs"].append({
@@ -203,6 +207,7 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
     plain_samples = min(plain_samples, samples)
     threads = min(cores(), 5)
     torch.set_num_threads(1)  # what the provenance shows: the baselines' and one seed's
+    report: dict[str, Any]  # a JSON report: values of every kind
     report = {"benchmark": "gan", "provenance": run_record(command),
               "evaluation_seeds": EVALUATION_SEEDS, "samples": samples,
               "plain_samples": plain_samples, "quality_samples": quality_samples,
@@ -229,7 +234,7 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
                 "five_seeds_seconds": round(five.seconds, 1),
                 "five_seeds_compile_seconds": round(five.compile_seconds, 1),
             })
-        row = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+        row: dict[str, Any] = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
         row["speedup_vs_plain_loop"] = round(
             row["plain_loop_seconds_extrapolated"] / row["one_seed_seconds"], 2)
         row["speedup_vs_plain_trainer"] = round(

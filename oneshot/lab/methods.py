@@ -16,7 +16,7 @@ line ask here.
 """
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 
@@ -44,8 +44,8 @@ IMITATORS = {"gan": (gan, fast_gan), "bc": (bc, fast_bc)}
 """The methods that learn G from the demonstration's windows: each one's module, with its
 ``default_config``, and its fast trainer (``oneshot.fast``), whose ``train`` runs K seeds."""
 
-CHECKPOINT_LOADERS = {"trpo": trpo.load_expert, "generator": generator.load_policy,
-                      "gail": gail.load_policy}
+CHECKPOINT_LOADERS: dict[str, Callable[[Path, str], Policy]] = {
+    "trpo": trpo.load_expert, "generator": generator.load_policy, "gail": gail.load_policy}
 """Which loader reads a checkpoint of each kind (``oneshot.storage.checkpoints``)."""
 
 

@@ -27,7 +27,9 @@ shares the machine with a run being timed.
 import csv
 import json
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -180,7 +182,7 @@ def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> l
     """The shipped expert's evaluation (unless retrained), each imitator's seeds and GAIL's."""
     demo = _demonstration(out, env_id, retrained)
     learns = {"env": env_id, "demo": demo.digest(), "evaluation_seeds": _test_episodes(budget)}
-    inputs = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
+    inputs: dict[str, Any] = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
     units = []
     if not retrained:
         units.append(Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
@@ -205,8 +207,8 @@ def training_units(out: Path, env_id: str, budget: Budget, retrained: bool) -> l
                            "config": methods.learner_config("gail", env_id, seed,
                                                             budget.gail_steps),
                            "policy": _policy_path(env_id, "gail", seed)},
-                          lambda s=seed: {**inputs, "provenance": {"seed": s,
-                                                                   "demo_seed": demo.seed}}))
+                          partial(dict, inputs, provenance={"seed": seed,
+                                                            "demo_seed": demo.seed})))
     return units
 
 
@@ -439,12 +441,12 @@ def write_tables(out: Path, results: dict) -> None:
         for method, row in table1_rows(entry):
             table1.append([env_id, method, f"{row['mean']:.2f}", f"{row['std_episodes']:.2f}",
                            f"{row['std_seeds']:.2f}", f"{row['ci95'][0]:.2f}",
-                           f"{row['ci95'][1]:.2f}", len(row["returns"]),
-                           len(row["returns"][0])])
+                           f"{row['ci95'][1]:.2f}", str(len(row["returns"])),
+                           str(len(row["returns"][0]))])
         for method, timing in entry["timing"].items():
             rates = [r["iterations_per_second"] for r in timing["runs"]]
             table2.append([env_id, method, f"{timing['minutes_mean']:.2f}",
-                           f"{timing['minutes_std']:.2f}", len(timing["runs"]),
+                           f"{timing['minutes_std']:.2f}", str(len(timing["runs"])),
                            timing["runs"][0]["measured_iterations"], f"{np.mean(rates):.0f}",
                            "yes" if timing["extrapolated"] else "no"])
     for name, table in (("table1", table1), ("table2", table2)):

@@ -23,6 +23,7 @@ import json
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -33,8 +34,9 @@ from oneshot.evaluate import EPISODES, VALIDATION_SEED, evaluate_on
 from oneshot.lab import methods, shipped
 from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker
 
-BASE = {"window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
-        "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
+BASE: dict[str, Any] = {
+    "window": 50, "windows_per_update": 8, "generator_loss": "non-saturating",
+    "discrete_input": "straight-through", "order": "random", "samples": 10_000_000}
 """The reference point every variant changes one thing of."""
 
 EXTRA_DEMO_SEED = 100
@@ -345,7 +347,7 @@ def chosen_variant(rows: list[dict], env_id: str) -> Variant:
             raise OneshotError(f"{env_id} {variant.name!r} was not scored on the validation "
                                f"episodes (reset seeds from {VALIDATION_SEED:,})")
         scores[variant.name] = row["mean"]
-    best = max(scores, key=scores.get)
+    best = max(scores, key=scores.__getitem__)
     return next(v for v in candidates(env_id) if v.name == best)
 
 

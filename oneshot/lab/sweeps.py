@@ -38,7 +38,7 @@ import tempfile
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -145,7 +145,7 @@ class Executor(Protocol):
     def stop(self) -> None: ...
 
     def run(self, units: list[Unit], concurrency: int, progress: bool
-            ) -> Iterator[tuple[Unit, Outcome]]:
+            ) -> Generator[tuple[Unit, Outcome], None, None]:
         """Yield every unit with its outcome, in the order they finish."""
 
 
@@ -178,14 +178,14 @@ class LocalExecutor:
         pass
 
     def run(self, units: list[Unit], concurrency: int, progress: bool
-            ) -> Iterator[tuple[Unit, Outcome]]:
+            ) -> Generator[tuple[Unit, Outcome], None, None]:
         width = min(concurrency, self.slots, len(units))
         if not width:
             return
         threads = max(1, self.slots // width)
         # one unit alone may show its own progress bar: the driver's bar would stand still
         show = progress and len(units) == 1
-        queue, suspects, deaths = deque(units), deque(), Counter()
+        queue, suspects, deaths = deque(units), deque[Unit](), Counter[str]()
         while queue or suspects:
             # A dead worker breaks the whole pool, and it cannot say whose worker died:
             # the units in flight are run again one at a time, where a death is the unit's.
@@ -345,7 +345,7 @@ class RayExecutor:
             self._restore_stderr()
 
     def run(self, units: list[Unit], concurrency: int, progress: bool
-            ) -> Iterator[tuple[Unit, Outcome]]:
+            ) -> Generator[tuple[Unit, Outcome], None, None]:
         import ray
 
         width = min(concurrency, self.slots)
@@ -529,7 +529,8 @@ class Sweep:
             raise OneshotError(
                 f"{len(failures)} of {len(units)} units failed ({', '.join(failures)}; each "
                 "error is above); the others are written: run the same command again to retry")
-        return records
+        # every unit has its record now: one that failed raised above
+        return {name: record for name, record in records.items() if record is not None}
 
     def _finished(self, unit: Unit) -> dict | None:
         """The unit's record if it is done with the same settings, None if it is not there."""
