@@ -83,7 +83,9 @@ def window_small_multiples(demo: Demonstration, windows: Sequence[tuple[int, int
                            state_labels: Sequence[str], action_label: str) -> Figure:
     """:func:`plot_window` for several (m, k), one row each: the explorer's static form."""
     fig = plt.figure(figsize=(9, 2.6 * len(windows)), layout="constrained")
-    for sub_fig, (m, k) in zip(fig.subfigures(len(windows), 1), windows, strict=True):
+    # unsqueezed, so that one window is a column of one subfigure too, not a bare subfigure
+    rows = fig.subfigures(len(windows), 1, squeeze=False)[:, 0]
+    for sub_fig, (m, k) in zip(rows, windows, strict=True):
         plot_window(demo, m, k, state_labels, action_label, fig=sub_fig)
     return fig
 
@@ -263,7 +265,8 @@ def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float,
                        color=line[0].get_color(), linewidths=0)
     if ablation.scale == "log":
         ax.set_xscale("log")
-        values = [value for value, _ in next(iter(ablation.series.values()))]
+        # a log-scaled setting is numeric (scale 'log')
+        values = [float(value) for value, _ in next(iter(ablation.series.values()))]
         ax.set_xticks(values, [_setting_label(v) for v in values])
         ax.minorticks_off()
     else:
