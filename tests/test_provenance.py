@@ -89,6 +89,12 @@ def test_machine_reads_the_first_processor_of_an_x86_or_arm_cpuinfo(monkeypatch,
     assert {field: made[field] for field in expected} == expected
 
 
+def test_cores_are_one_where_the_system_cannot_count_them(monkeypatch):
+    monkeypatch.delattr(provenance.os, "sched_getaffinity", raising=False)
+    monkeypatch.setattr(provenance.os, "cpu_count", lambda: None)
+    assert provenance.cores() == 1
+
+
 def check_run_record(made: dict, where: str) -> None:
     """The fields every committed record carries, each known or explicitly not recorded."""
     commit = made.get("git_commit")
