@@ -12,7 +12,6 @@ import csv
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from numbers import Integral, Real
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +50,7 @@ class Interval:
     high: float
 
 
-Cell = str | int | float | PlusMinus | Interval | None
+Cell = str | int | float | np.integer | np.floating | PlusMinus | Interval | None
 """What a table's cell may hold: text as it is, a number, a spread, an interval, or nothing."""
 
 _SEPARATORS = {"l": ":---", "c": ":---:", "r": "---:", "-": "---"}
@@ -100,9 +99,11 @@ def _cell(value: Cell, places: int, thousands: bool) -> str:
     if isinstance(value, Interval):
         return f"[{value.low:{group}.{places}f}, {value.high:{group}.{places}f}]"
     # numpy's integers and floats count too; a bool is a word, not the number 1
-    if isinstance(value, Integral) and not isinstance(value, bool | np.bool_):
+    if isinstance(value, bool | np.bool_):
+        return str(value)
+    if isinstance(value, int | np.integer):
         return f"{value:{group}d}"
-    if isinstance(value, Real) and not isinstance(value, bool | np.bool_):
+    if isinstance(value, float | np.floating):
         return f"{value:{group}.{places}f}"
     return str(value)
 

@@ -26,7 +26,9 @@ shares the machine with a run being timed.
 
 import json
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -187,8 +189,8 @@ def _training_rows(out: Path, env_id: str, budget: Budget, retrained: bool
     Pendulum's reference), so that the summary reads exactly the units that ran."""
     demo = _demonstration(out, env_id, retrained)
     learns = {"env": env_id, "demo": demo.digest(), "evaluation_seeds": _test_episodes(budget)}
-    inputs = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
-    rows = {}
+    inputs: dict[str, Any] = {"demos": [demo], "provenance": {"demo_seed": demo.seed}}
+    rows: dict[str, list[Unit]] = {}
     if not retrained:
         rows["trpo"] = [Unit(_unit(f"{env_id}-trpo"), expert_evaluation_task,
                              {"env": env_id, "evaluation_seeds": _test_episodes(budget),
@@ -212,8 +214,8 @@ def _training_rows(out: Path, env_id: str, budget: Budget, retrained: bool
                           "config": methods.learner_config("gail", env_id, seed,
                                                            budget.gail_steps),
                           "policy": _policy_path(env_id, "gail", seed)},
-                         lambda s=seed: {**inputs, "provenance": {"seed": s,
-                                                                  "demo_seed": demo.seed}})
+                         partial(dict, inputs, provenance={"seed": seed,
+                                                           "demo_seed": demo.seed}))
                     for seed in seeds]
     return rows
 
