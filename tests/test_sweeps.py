@@ -10,9 +10,13 @@ from pathlib import Path
 
 import psutil
 import pytest
+import torch
 
+from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
-from oneshot.lab import sweeps
+from oneshot.lab import methods, shipped, sweeps
+from oneshot.lab.provenance import cores
+from oneshot.storage.checkpoints import read_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
 QUICK_STUDY = ["study", "--quick", "--env", "CartPole-v1"]
@@ -37,6 +41,16 @@ def dying_task(settings: dict, inputs: dict, worker: sweeps.Worker) -> dict:
         marker.touch()
         os.kill(os.getpid(), signal.SIGKILL)
     return {"survived": True}
+
+
+def square_of(n: int) -> int:
+    return n * n
+
+
+def patched_task(settings: dict, inputs: dict, worker: sweeps.Worker) -> dict:
+    """Calls a function of this module, which a test may replace, and says where it ran."""
+    return {"square": square_of(settings["n"]), "pid": os.getpid(),
+            "threads": torch.get_num_threads()}
 
 
 def squares(count: int, **inputs) -> list[sweeps.Unit]:
@@ -102,6 +116,79 @@ def test_a_killed_worker_is_replaced_and_only_a_unit_that_always_kills_it_fails(
 
 def test_a_lone_unit_gets_every_core(tmp_path):
     assert run(tmp_path, squares(1))["units/u0"]["threads"] == 2
+
+
+def comparable(record: dict) -> dict:
+    """A record less what differs between two runs of its unit: the time and the worker."""
+    meta = {key: value for key, value in record["unit"].items()
+            if key not in ("seconds", "provenance")}
+    return {**record, "unit": meta}
+
+
+def test_the_serial_executor_writes_what_the_local_one_writes(tmp_path):
+    units = squares(3)
+    with sweeps.Sweep(tmp_path / "local", sweeps.LocalExecutor(1)) as sweep:
+        local = sweep.run(units)
+    with sweeps.Sweep(tmp_path / "serial", sweeps.executor("serial")) as sweep:
+        assert sweep.slots == 1
+        serial = sweep.run(units)
+    # one unit at a time is each unit alone on the machine: all its cores, as the lone unit's
+    assert {record["threads"] for record in serial.values()} == {cores()}
+    assert {name: comparable({**record, "threads": 1}) for name, record in serial.items()} \
+        == {name: comparable(record) for name, record in local.items()}
+    for name in ("out/0.txt", "out/1.txt", "out/2.txt", "units/u2.json"):
+        assert (tmp_path / "serial" / name).is_file()
+    assert (tmp_path / "serial" / "out" / "2.txt").read_text() == "4"
+
+
+def test_a_tiny_imitation_gives_the_same_record_serially_as_in_a_worker(tmp_path):
+    demo = Demonstration.load(shipped.demo_path("CartPole-v1"), env_id="CartPole-v1")
+    unit = methods.imitation_unit("units/tiny", "gan", "CartPole-v1", demo, [0],
+                                  {"samples": 800}, ["policy_seed0.pt"],
+                                  {"first": 0, "count": 2}, {})
+    found = {}
+    for name, executor in (("local", sweeps.LocalExecutor(1)), ("serial", sweeps.SerialExecutor())):
+        with sweeps.Sweep(tmp_path / name, executor) as sweep:
+            record = sweep.run([unit])["units/tiny"]
+        # the time it took differs, and the checkpoint's date, so its file's digest
+        record = comparable({key: value for key, value in record.items()
+                             if key not in ("seconds", "compile_seconds")})
+        record["unit"]["files"] = sorted(record["unit"]["files"])
+        weights = read_checkpoint(tmp_path / name / "policy_seed0.pt")["weights_sha256"]
+        found[name] = record, weights
+    assert found["serial"] == found["local"]
+    assert len(found["serial"][0]["returns"][0]) == 2
+
+
+def test_the_serial_executor_runs_in_this_process_and_reports_a_failure(tmp_path, capfd,
+                                                                        monkeypatch):
+    monkeypatch.setattr(sys.modules[__name__], "square_of", lambda n: -n)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with sweeps.Sweep(tmp_path / "patched", sweeps.SerialExecutor()) as sweep:
+            record = sweep.run([sweeps.Unit("units/p", patched_task, {"n": 3})])["units/p"]
+        assert torch.get_num_threads() == 1, "the driver keeps its own torch threads"
+    finally:
+        torch.set_num_threads(threads)
+    # what a test replaces here is what the unit runs: no other process imported the module
+    assert record["square"] == -3 and record["pid"] == os.getpid()
+    assert record["threads"] == cores(), "a unit alone gets every core"
+    with pytest.raises(OneshotError, match=r"1 of 3 units failed \(units/u1;"), \
+            sweeps.Sweep(tmp_path / "failing", sweeps.SerialExecutor()) as sweep:
+        sweep.run(squares(3, fail_at=1))
+    assert "oneshot: unit units/u1 failed: ValueError: bad input 1" in capfd.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "failing" / "units").iterdir()) == [
+        "u0.json", "u2.json"]
+
+
+def test_an_executor_is_chosen_by_name():
+    assert isinstance(sweeps.executor("serial"), sweeps.SerialExecutor)
+    assert isinstance(sweeps.executor("local"), sweeps.LocalExecutor)
+    with pytest.raises(OneshotError, match="--address is for --executor ray"):
+        sweeps.executor("serial", "10.0.0.5:6379")
+    with pytest.raises(OneshotError, match="local, serial or ray"):
+        sweeps.executor("threads")
 
 
 # --- the driver killed, or stopped with Ctrl-C -------------------------------------------------

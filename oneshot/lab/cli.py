@@ -234,7 +234,7 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_executor(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--executor", choices=["local", "ray"], default="local",
+    parser.add_argument("--executor", choices=["local", "serial", "ray"], default="local",
                         help="where the units of work run: this machine's cores, or a Ray "
                         "cluster (default: %(default)s)")
     parser.add_argument("--address", help="with --executor ray: the cluster's address, "

@@ -15,7 +15,8 @@ yet done on an executor and writes each one when it finishes:
   (and whether its tree was dirty), the packages and the command, and the
   worker's CPU, cores, torch threads and date;
 - :class:`LocalExecutor`, the default, is a process pool over this machine's
-  cores; :class:`RayExecutor` sends the units to a Ray cluster;
+  cores; :class:`SerialExecutor` runs the units one at a time in the driver's
+  own process; :class:`RayExecutor` sends the units to a Ray cluster;
 - a worker that dies in the middle of a unit is replaced and the unit run
   again, up to :data:`ATTEMPTS` times.  A unit that raises is reported by name
   with its error while the others go on.  A driver killed at any moment, or
@@ -217,6 +218,40 @@ class LocalExecutor:
                         except Exception as error:  # the task's own error, raised in the worker
                             outcome = describe(error)
                         yield unit, outcome
+
+
+class SerialExecutor:
+    """The units one after another in the calling process, on all of this machine's cores.
+
+    Nothing is forked: a debugger, a profiler, or a test that replaces a
+    function (``monkeypatch``) sees the very code that trains.  A unit that
+    raises is reported like the local executor's; one that kills its process
+    kills the driver, and the same command resumes after the units written.
+    """
+
+    def __init__(self) -> None:
+        self.slots = 1
+
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+    def run(self, units: list[Unit], concurrency: int, progress: bool
+            ) -> Iterator[tuple[Unit, Outcome]]:
+        threads = torch.get_num_threads()
+        show = progress and len(units) == 1  # as LocalExecutor's lone unit
+        try:
+            for unit in units:
+                try:
+                    outcome: Outcome = execute(unit.task, unit.settings, unit.inputs(),
+                                               cores(), show)
+                except Exception as error:  # the task's own error, as a worker would send it
+                    outcome = describe(error)
+                yield unit, outcome
+        finally:
+            torch.set_num_threads(threads)  # execute set the unit's; the driver keeps its own
 
 
 @contextlib.contextmanager
@@ -452,14 +487,17 @@ def _check_reachable(address: str) -> None:
 
 
 def executor(name: str, address: str | None = None) -> Executor:
-    """The executor a command line names: 'local', or 'ray' (at ``address``, or local)."""
+    """The executor a command line names: 'local', 'serial' (one unit at a time, in this
+    process), or 'ray' (at ``address``, or local)."""
+    if name in ("local", "serial") and address:
+        raise OneshotError("--address is for --executor ray")
     if name == "local":
-        if address:
-            raise OneshotError("--address is for --executor ray")
         return LocalExecutor()
+    if name == "serial":
+        return SerialExecutor()
     if name == "ray":
         return RayExecutor(address)
-    raise OneshotError(f"unknown executor {name!r} (local or ray)")
+    raise OneshotError(f"unknown executor {name!r} (local, serial or ray)")
 
 
 # --- the runner ---------------------------------------------------------------------------
@@ -513,7 +551,7 @@ class Sweep:
         records = {unit.name: self._finished(unit) for unit in units}
         todo = [unit for unit in units if records[unit.name] is None]
         failures = []
-        alone = len(todo) == 1 and isinstance(self.executor, LocalExecutor)
+        alone = len(todo) == 1 and isinstance(self.executor, LocalExecutor | SerialExecutor)
         with tqdm(total=len(units), initial=len(units) - len(todo), desc=desc, unit="unit",
                   disable=not self.progress or alone) as bar, \
                 contextlib.closing(self.executor.run(todo, concurrency or self.slots,
