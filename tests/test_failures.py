@@ -23,6 +23,8 @@ import torch
 from oneshot import trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
+from oneshot.fast import bc as fast_bc
+from oneshot.fast import gan as fast_gan
 from oneshot.lab import cli, reproduce, shipped, study
 from oneshot.storage import writing
 from oneshot.storage.checkpoints import save_checkpoint
@@ -113,10 +115,26 @@ def test_a_resumed_run_with_other_arguments_is_still_refused(tmp_path):
 # --- 2. write errors, and outputs checked before any work ------------------------------
 
 
+def never_trains(monkeypatch) -> None:
+    """Make every trainer a command line may reach fail the test when it is called.
+
+    ``imitate`` trains through ``oneshot.fast``'s trainers, ``expert`` through
+    ``trpo.train``.  The imitate cases run with ``--executor serial``: a worker
+    process of the default pool imports the package afresh and would train with
+    the real functions, however they are replaced here.
+    """
+    def trained(*args, **kwargs):
+        pytest.fail("trained before failing")
+
+    for module in (fast_gan, fast_bc, trpo):
+        monkeypatch.setattr(module, "train", trained)
+
+
 def test_an_output_inside_a_file_fails_before_training(capsys, monkeypatch):
-    monkeypatch.setattr(trpo, "train", lambda *a, **k: pytest.fail("trained before failing"))
-    fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--out", "/etc/passwd/x",
-          words="/etc/passwd/x")
+    never_trains(monkeypatch)
+    for method in ("gan", "bc"):
+        fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--method", method,
+              "--executor", "serial", "--out", "/etc/passwd/x", words="/etc/passwd/x")
     fails(capsys, "expert", "--env", "CartPole-v1", "--seed", "0", "--out", "/etc/passwd/x",
           words="/etc/passwd/x")
 
@@ -441,14 +459,14 @@ def test_a_symlinked_lock_file_is_never_written_through(capsys, tmp_path):
 
 def test_an_output_that_cannot_be_replaced_is_found_before_training(capsys, monkeypatch,
                                                                      tmp_path):
-    from oneshot.fast import gan as fast_gan
-
-    monkeypatch.setattr(fast_gan, "train", lambda *a, **k: pytest.fail("trained before failing"))
+    never_trains(monkeypatch)
     out = tmp_path / "out"
     out.mkdir()
     (out / "policy_seed1.pt").symlink_to(tmp_path / "elsewhere.pt")
     fails(capsys, "imitate", "--env", "CartPole-v1", "--seed", "0", "--seeds", "2",
-          "--out", str(out), words="is a symlink")
+          "--executor", "serial", "--out", str(out), words="is a symlink")
+    assert [path.name for path in out.glob("*.pt")] == ["policy_seed1.pt"]
+    assert not (tmp_path / "elsewhere.pt").exists(), "nothing is written through the link"
 
 
 def test_an_environment_gymnasium_warns_about_is_still_one_line(capsys):
