@@ -14,13 +14,14 @@ import torch
 
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
-from oneshot.lab import methods, shipped, sweeps
+from oneshot.lab import methods, shipped, study, sweeps
 from oneshot.lab.provenance import cores
 from oneshot.storage.checkpoints import read_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
 QUICK_STUDY = ["study", "--quick", "--env", "CartPole-v1"]
-QUICK_UNITS = 11  # chapter 4's CartPole variants
+QUICK_UNITS = len(study.PARTS["defaults"]("CartPole-v1"))
+"""The quick study's units: one per variant of chapter 4's on CartPole, as run_study makes them."""
 
 
 # --- tasks for the runner, importable by its worker processes ------------------------------
