@@ -73,10 +73,20 @@ def pendulum_demo():
 # notebooks (pyproject.toml's testpaths list them before tests/).
 FIRST = ("tests/test_site.py", "tests/test_lab.py")
 
+SLOW_FILES = (*FIRST, "tests/test_ray.py")
+"""Modules whose every test is slow: the book's build, a live JupyterLab, Ray clusters.
+
+Every chapter's cells are slow too (nbval executes the notebook); so is each test marked
+``@pytest.mark.slow`` in its module, one that takes more than a few seconds.  ``pytest -m
+"not slow"`` leaves them all out."""
+
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     def rank(item: pytest.Item) -> int:
         path = item.nodeid.split("::")[0]
         return FIRST.index(path) if path in FIRST else len(FIRST)
 
+    for item in items:
+        if item.path.suffix == ".ipynb" or item.nodeid.split("::")[0] in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)
     items.sort(key=rank)  # stable: every other test keeps its place
