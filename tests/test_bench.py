@@ -8,6 +8,7 @@ from oneshot.fast import gan as fast_gan
 from oneshot.lab import bench, cli
 
 
+@pytest.mark.slow
 def test_the_reference_benchmark_times_both_trainers_on_the_same_budget(capsys):
     report = bench.bench_trpo_against_reference("CartPole-v1", steps=4096, repeats=2,
                                                 command="test")
@@ -33,6 +34,7 @@ def test_reference_options_belong_to_bench_trpo(capsys):
     assert "--steps needs --env" in errors[1] and "NoSuchEnv-v0" in errors[2]
 
 
+@pytest.mark.slow
 def test_the_gan_benchmark_reports_every_run_and_derives_its_ratios_from_its_medians(
         monkeypatch):
     # What only a long budget makes affordable stands in here: compilation (timed by

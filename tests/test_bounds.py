@@ -123,6 +123,7 @@ def header(rows: int, columns: int = 4) -> bytes:
 # --- checkpoints ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_network_far_larger_than_its_weights_is_refused_before_it_is_built(tmp_path):
     config = torch.load(CARTPOLE, weights_only=True)["config"]
     words = "weight 'actor.net.6.bias' is missing"  # the expert has two hidden layers
@@ -138,11 +139,13 @@ def test_a_network_far_larger_than_its_weights_is_refused_before_it_is_built(tmp
     (8, f"asks for {7 * 4096**2} weights between its layers, more than"),  # 698 MB, 11 s
     (200, "hidden has 200 layers, more than 64"),  # an allocator's traceback after 3.6 GB
 ])
+@pytest.mark.slow
 def test_hidden_layers_asking_for_too_many_weights_are_refused(tmp_path, layers, words):
     config = torch.load(CARTPOLE, weights_only=True)["config"]
     evaluate(expert_with(tmp_path, config={**config, "hidden": [4096] * layers}), words)
 
 
+@pytest.mark.slow
 def test_a_weight_declaring_more_numbers_than_its_file_holds_is_refused(tmp_path):
     huge = torch.zeros(1).expand(10**6, 10**6)  # saved as one number and a stride of 0
     path = expert_with(tmp_path, state_dict={"actor.net.0.weight": huge})
@@ -150,6 +153,7 @@ def test_a_weight_declaring_more_numbers_than_its_file_holds_is_refused(tmp_path
     evaluate(path, "hold 1000000000000 numbers")
 
 
+@pytest.mark.slow
 def test_a_checkpoint_unpacking_past_its_bound_is_refused(tmp_path):
     path = expert_with(tmp_path)
     padded = tmp_path / "padded.pt"
@@ -165,6 +169,7 @@ def test_a_checkpoint_unpacking_past_its_bound_is_refused(tmp_path):
     evaluate(padded, "the checkpoint unpacks to")
 
 
+@pytest.mark.slow
 def test_a_deeply_nested_provenance_in_a_checkpoint_is_one_line(tmp_path):
     deep: list = []
     for _ in range(3000):
@@ -188,6 +193,7 @@ class _Payload:
         return (os.system, (f"echo ran > {self.witness}",))
 
 
+@pytest.mark.slow
 def test_a_pickle_payload_is_refused_naming_the_global_it_asks_for(tmp_path):
     witness = tmp_path / "ran.txt"
     path = expert_with(tmp_path, provenance={"x": _Payload(witness)})
@@ -204,6 +210,7 @@ def test_a_demonstration_declaring_a_huge_array_is_refused_from_its_header(tmp_p
     imitate(path, f"observations.npy declares {rows} rows, more than 500")
 
 
+@pytest.mark.slow
 def test_a_compressed_array_past_the_horizon_is_never_decompressed(tmp_path):
     rows = 25_000_000  # 400 MB of zeros in a file of under a megabyte
     path = demo_with(tmp_path, observations=header(rows) + bytes(rows * 16))
@@ -211,6 +218,7 @@ def test_a_compressed_array_past_the_horizon_is_never_decompressed(tmp_path):
     imitate(path, f"observations.npy declares {rows} rows")
 
 
+@pytest.mark.slow
 def test_a_deeply_nested_provenance_in_a_demonstration_is_one_line(tmp_path):
     deep = np.str_("[" * 100_000 + "]" * 100_000)
     imitate(demo_with(tmp_path, provenance=deep), "provenance is nested more than 32 deep")
@@ -225,6 +233,7 @@ def test_a_provenance_too_long_to_load_is_never_saved(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_observations_too_large_for_float32_statistics_are_refused_before_training(tmp_path):
     arrays = shipped_arrays("Pendulum-v1")
     huge = np.full_like(arrays["observations"], 3e38)
@@ -234,6 +243,7 @@ def test_observations_too_large_for_float32_statistics_are_refused_before_traini
     assert not (tmp_path / "out" / "policy_seed0.pt").exists()
 
 
+@pytest.mark.slow
 def test_files_larger_than_their_bound_are_refused_unread(tmp_path):
     demo = tmp_path / "huge.npz"
     with open(demo, "wb") as sparse:  # no disk is spent: the file is a hole
@@ -245,6 +255,7 @@ def test_files_larger_than_their_bound_are_refused_unread(tmp_path):
     evaluate(checkpoint, "is 268435457 bytes, more than the 268435456 a checkpoint may be")
 
 
+@pytest.mark.slow
 def test_an_archive_with_a_huge_table_of_contents_is_refused_before_it_is_parsed(tmp_path):
     path = demo_with(tmp_path)
     with zipfile.ZipFile(path, "a") as archive:
@@ -270,6 +281,7 @@ def not_a_file(request, tmp_path) -> tuple[Path, str]:
     return folder, "is a folder, not a file"
 
 
+@pytest.mark.slow
 def test_what_is_not_a_regular_file_is_named_as_a_demonstration(tmp_path, not_a_file):
     path, words = not_a_file
     refused("imitate", "--env", "CartPole-v1", "--seed", "0", "--samples", "2000", "--demo",

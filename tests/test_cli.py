@@ -17,6 +17,7 @@ def run(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_evaluate_random_cartpole_prints_json_with_100_returns():
     result = run("evaluate", "--env", "CartPole-v1", "--policy", "random", "--episodes", "100",
                  "--json")
@@ -70,6 +71,7 @@ def test_bad_arguments_exit_2_with_one_line(capsys, args, words):
     (["gail", "--env", "CartPole-v1", "--seed", "0", "--demo", "missing.npz", "--out", "x"],
      "missing.npz"),
 ])
+@pytest.mark.slow
 def test_bad_arguments_in_a_process_of_their_own_give_no_traceback(args, words):
     result = run(*args)  # the same as above, as a reader's shell sees it
     assert result.returncode == 2
@@ -88,6 +90,7 @@ def test_every_subcommand_has_help_and_json():
         assert "--json" in sub.format_help(), name
 
 
+@pytest.mark.slow
 def test_expert_then_demo_then_evaluate(tmp_path):
     out = tmp_path / "expert"
     result = run("expert", "--env", "CartPole-v1", "--seed", "1", "--steps", "4096", "--out",
@@ -126,12 +129,14 @@ def test_expert_then_demo_then_evaluate(tmp_path):
         (["evaluate", "--env", "MountainCar-v0", "--policy", "expert"], "no shipped expert"),
     ],
 )
+@pytest.mark.slow
 def test_bad_expert_and_demo_arguments(args, words):
     result = run(*args)
     assert result.returncode == 2 and words in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
     result = run("gail", "--env", "CartPole-v1", "--seed", "0", "--steps", "2048", "--mirror",
                  "--out", str(tmp_path), "--json")
@@ -145,6 +150,7 @@ def test_gail_trains_saves_and_the_policy_evaluates(tmp_path):
 
 
 
+@pytest.mark.slow
 def test_imitate_trains_a_batch_of_seeds_per_core_and_saves_each_seeds_policy(tmp_path):
     import torch
 

@@ -38,6 +38,7 @@ def test_every_chapter_has_exercises_one_of_them_coding(chapter):
 
 
 @pytest.mark.parametrize("chapter", CHAPTERS, ids=lambda p: p.stem)
+@pytest.mark.slow
 def test_every_solutions_code_runs(chapter):
     code = "\n\n".join(block for _, body in SOLUTION.findall(markdown(chapter))
                        for block in CODE.findall(body))

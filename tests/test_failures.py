@@ -78,6 +78,7 @@ def test_a_second_run_into_a_claimed_folder_is_refused_naming_the_first(capsys, 
     assert not (tmp_path / "R" / "arguments.json").exists()
 
 
+@pytest.mark.slow
 def test_two_concurrent_command_lines_give_one_run_and_one_refusal(tmp_path):
     out = str(tmp_path / "R")
     command = [sys.executable, "-m", "oneshot", "imitate", "--env", "Pendulum-v1", "--seed", "0",
@@ -346,6 +347,7 @@ def test_a_child_process_dies_with_its_killed_parent(tmp_path):
     pytest.fail("the child outlived its killed parent")
 
 
+@pytest.mark.slow
 def test_a_notebook_that_fails_is_one_line(capsys, tmp_path):
     notebook = tmp_path / "bad.ipynb"
     notebook.write_text(json.dumps({

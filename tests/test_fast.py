@@ -96,6 +96,7 @@ def _max_difference(first: dict, second: dict) -> float:
     return max((first[name] - second[name]).abs().max().item() for name in first)
 
 
+@pytest.mark.slow
 def test_the_compiled_update_follows_the_plain_trainer(compiler, cartpole_demo, pendulum_demo):
     """One compilation per environment (tens of seconds cold): Gumbel CartPole, and Pendulum."""
     for demo in (cartpole_demo, pendulum_demo):
@@ -117,6 +118,7 @@ def test_compiled_bc_follows_the_plain_one(compiler, pendulum_demo):
                            fast.generators[0]) < 1e-5
 
 
+@pytest.mark.slow
 def test_without_a_compiler_training_falls_back_to_eager_with_one_line(
         capfd, monkeypatch, cartpole_demo):
     torch._dynamo.reset()  # no compiled code of an earlier test may be reused
@@ -142,6 +144,7 @@ def test_a_failing_update_still_fails_after_the_fallback():
         Update(broken, compile=True)(torch.ones(2, 2))
 
 
+@pytest.mark.slow
 def test_two_threads_repeat_exactly(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=4_000)
     first, second = (fast_gan.train(config, cartpole_demo, [1, 2], threads=2) for _ in range(2))

@@ -67,6 +67,7 @@ def test_both_rewards_grow_with_d_and_have_the_documented_sign():
     assert abs(logit[d.sub(0.5).abs().argmin()]) < 1e-5
 
 
+@pytest.mark.slow
 def test_training_repeats_and_never_learns_from_the_environment_reward(demo, monkeypatch):
     first, again = gail.train(_tiny(), demo), gail.train(_tiny(), demo)
     weights = _weights(first)
@@ -119,6 +120,7 @@ def test_the_rewards_trpo_sees_are_read_off_d(demo, monkeypatch):
     assert not torch.equal(rewards, rollout.rewards)
 
 
+@pytest.mark.slow
 def test_a_short_run_imitates_better_than_random(demo):
     result = gail.train(gail.default_config(ENV, total_steps=24_576, seed=1), demo)
     random = evaluate(ENV, RandomPolicy(ENV, seed=0), episodes=20).mean

@@ -119,6 +119,7 @@ def test_the_tolerance_above_catches_a_trainer_that_differs(cartpole_demo):
     assert _max_difference(plain.generators[0], batched.generators[0]) > 1e-5
 
 
+@pytest.mark.slow
 def test_both_trainers_score_alike_over_five_seeds(cartpole_demo):
     """At a modest budget the two trainers' policies are draws of one process."""
     config = gan.default_config("CartPole-v1", samples=200_000)
@@ -158,6 +159,7 @@ def test_a_demonstration_of_another_env_or_a_window_too_long(cartpole_demo, pend
         gan.default_config("Pendulum-v1", generator_loss="wasserstein")
 
 
+@pytest.mark.slow
 def test_a_short_seeded_run_on_cartpole_beats_random_by_a_wide_margin(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=300_000)
     result = fast_gan.train(config, cartpole_demo, [0])

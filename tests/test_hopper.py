@@ -56,6 +56,7 @@ def test_the_shipped_expert_hops_live_and_its_demonstration_is_one_of_its_episod
     assert demo.total_return >= 0.7 * EXPERT_TARGET
 
 
+@pytest.mark.slow
 def test_every_command_accepts_hopper(tmp_path, capsys):
     demo = tmp_path / "demo.npz"
     steps = ["expert", "--env", HOPPER, "--seed", "0", "--steps", "2048",
@@ -80,6 +81,7 @@ def test_every_command_accepts_hopper(tmp_path, capsys):
 TINY = replace(reproduce.QUICK, samples=2_000, seeds=1, episodes=2, gail_steps=2_048)
 
 
+@pytest.mark.slow
 def test_reproduce_runs_hoppers_rows_without_mirror_or_timing(tmp_path):
     results = reproduce.run(tmp_path, TINY, envs=(HOPPER,), command="test")
     entry = results["environments"][HOPPER]

@@ -84,6 +84,7 @@ def plant_module(folder: Path, marker: Path) -> str:
 
 
 @pytest.mark.parametrize("command", ["imitate", "gail"])
+@pytest.mark.slow
 def test_the_issues_payload_is_refused_and_its_command_never_runs(tmp_path, dataset, command):
     marker = tmp_path / "MARKER"
     edit_metadata(dataset, drop=["observation_space", "action_space"],
@@ -114,6 +115,7 @@ CRAFTED_SPECS = {
 
 
 @pytest.mark.parametrize("craft", CRAFTED_SPECS.values(), ids=CRAFTED_SPECS.keys())
+@pytest.mark.slow
 def test_no_entry_point_a_dataset_names_is_ever_imported(tmp_path, dataset, craft):
     marker = tmp_path / "MARKER"
     module = plant_module(dataset, marker)

@@ -58,6 +58,7 @@ LOUD = "print('x' * 200_000)"
 # --- execute ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_execute_on_a_full_disk_leaves_the_notebook_byte_identical(capsys, tiny_disk):
     chapter = notebook(tiny_disk / "chapter.ipynb", LOUD)
     before = chapter.read_bytes()
@@ -67,6 +68,7 @@ def test_execute_on_a_full_disk_leaves_the_notebook_byte_identical(capsys, tiny_
     assert sorted(tiny_disk.iterdir()) == [chapter], "no temporary file is left behind"
 
 
+@pytest.mark.slow
 def test_execute_whose_write_fails_half_way_leaves_the_notebook_byte_identical(
         capsys, monkeypatch, tmp_path):
     real_write = pathlib.Path.write_bytes
@@ -84,6 +86,7 @@ def test_execute_whose_write_fails_half_way_leaves_the_notebook_byte_identical(
     assert sorted(tmp_path.iterdir()) == [chapter], "no temporary file is left behind"
 
 
+@pytest.mark.slow
 def test_execute_replaces_the_notebook_by_its_executed_version(capsys, tmp_path):
     chapter = notebook(tmp_path / "chapter.ipynb", "print(6 * 7)")
     assert cli.main(["execute", str(chapter)]) == 0, capsys.readouterr().err
@@ -176,6 +179,7 @@ def test_a_hard_linked_lock_file_is_refused_and_its_other_file_untouched(capsys,
 # --- --overwrite stopped half-way ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_an_expert_overwrite_failing_half_way_leaves_no_old_summary_beside_new_files(
         capsys, monkeypatch, tmp_path):
     out = tmp_path / "expert"
@@ -239,6 +243,7 @@ def one_run(folder: Path) -> int:
 
 
 @pytest.mark.parametrize("then", ["the same --overwrite command", "the plain command"])
+@pytest.mark.slow
 def test_an_overwrite_killed_after_its_first_unit_leaves_no_mixed_folder(tmp_path, then):
     out = tmp_path / "out"
     imitate(out, 2000)

@@ -179,6 +179,7 @@ def _delete(path: Path, key: str) -> None:
     pytest.param("Pendulum-v1-optimal", lambda path: _set_unit(path, "provenance", ["x"]), "",
                  id="provenance-a-list"),
 ])
+@pytest.mark.slow
 def test_a_unit_record_edited_by_hand_is_one_line(tmp_path, unit, change, words):
     """The book's finished reproduction, resumed: every unit is done, so only the records are
     read; one of them is changed."""
@@ -242,6 +243,7 @@ print(result.samples, result.compile_seconds)
 """
 
 
+@pytest.mark.slow
 def test_a_broken_compiler_cache_falls_back_to_eager(tmp_path):
     cache = tmp_path / "cache"
     cache.write_text("a file, not a folder")

@@ -16,6 +16,7 @@ TINY = reproduce.Budget(samples=2_000, seeds=2, episodes=3, timing_runs=1,
                         expert_steps=2_048, optimal_grid=(21, 21, 5), quick=True)
 
 
+@pytest.mark.slow
 def test_the_pipeline_runs_end_to_end_resumes_and_refuses_other_arguments(tmp_path):
     results = reproduce.run(tmp_path, TINY, envs=("CartPole-v1",), command="test")
     assert results == reproduce.load_results(tmp_path / "results.json")

@@ -229,6 +229,7 @@ def gone(processes: list[psutil.Process]) -> bool:
     return not alive
 
 
+@pytest.mark.slow
 def test_a_killed_or_interrupted_driver_resumes_and_redoes_no_unit(tmp_path):
     driver = start(QUICK_STUDY, tmp_path)
     workers = wait_for_records(driver, tmp_path, 2)

@@ -130,6 +130,7 @@ def test_gae_with_lambda_one_and_no_ends_is_the_discounted_return_minus_value():
     torch.testing.assert_close(advantages, expected)
 
 
+@pytest.mark.slow
 def test_a_short_seeded_run_improves_cartpole_and_repeats():
     config = trpo.default_config("CartPole-v1", total_steps=20_480, seed=3)
     first = trpo.train(config)
@@ -275,6 +276,7 @@ def test_the_return_scaler_divides_by_the_spread_of_the_discounted_return():
     np.testing.assert_allclose(halves[1].numpy(), scaled.numpy()[2050:], rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_a_run_with_scaled_rewards_still_learns_cartpole():
     config = trpo.default_config("CartPole-v1", total_steps=30_000, scale_rewards=True, seed=0)
     result = trpo.train(config)
