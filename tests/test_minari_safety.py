@@ -125,6 +125,7 @@ def test_no_entry_point_a_dataset_names_is_ever_imported(tmp_path, dataset, craf
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_an_env_spec_stored_as_an_object_is_refused_alike(tmp_path, dataset):
     # Minari writes the spec as JSON inside a string; an object in its place is read too
     marker = tmp_path / "MARKER"
@@ -293,6 +294,7 @@ def test_a_disk_without_room_is_found_before_the_export_writes(capsys, tmp_path,
     assert sorted(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_file_size_limit_is_found_before_hdf5_meets_it(tmp_path):
     # ulimit -f fails HDF5's writes as a full disk does; h5py then crashed the process
     def limit() -> None:

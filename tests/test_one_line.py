@@ -105,6 +105,7 @@ def interrupted(after: set[str], delay: float) -> None:
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.1, 0.3, 0.6, 1.0, 2.0, 3.0])
+@pytest.mark.slow
 def test_ctrl_c_at_any_early_moment_is_one_line_and_status_130(delay):
     """From the command line's first import (``oneshot.errors``): during the imports, the
     parsing, the work.  Before it, the interpreter's own start and runpy's search for
@@ -113,6 +114,7 @@ def test_ctrl_c_at_any_early_moment_is_one_line_and_status_130(delay):
 
 
 @pytest.mark.parametrize("attempt", range(3))
+@pytest.mark.slow
 def test_ctrl_c_inside_torchs_initialisation_is_one_line_and_status_130(attempt):
     """When torch's import has just loaded ``queue``, in its C++ initialisation, where a
     KeyboardInterrupt terminates the process (SIGABRT, pybind11::error_already_set) in 3
