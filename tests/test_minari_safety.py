@@ -84,6 +84,7 @@ def plant_module(folder: Path, marker: Path) -> str:
 
 
 @pytest.mark.parametrize("command", ["imitate", "gail"])
+@pytest.mark.slow
 def test_the_issues_payload_is_refused_and_its_command_never_runs(tmp_path, dataset, command):
     marker = tmp_path / "MARKER"
     edit_metadata(dataset, drop=["observation_space", "action_space"],
@@ -114,6 +115,7 @@ CRAFTED_SPECS = {
 
 
 @pytest.mark.parametrize("craft", CRAFTED_SPECS.values(), ids=CRAFTED_SPECS.keys())
+@pytest.mark.slow
 def test_no_entry_point_a_dataset_names_is_ever_imported(tmp_path, dataset, craft):
     marker = tmp_path / "MARKER"
     module = plant_module(dataset, marker)
@@ -123,6 +125,7 @@ def test_no_entry_point_a_dataset_names_is_ever_imported(tmp_path, dataset, craf
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_an_env_spec_stored_as_an_object_is_refused_alike(tmp_path, dataset):
     # Minari writes the spec as JSON inside a string; an object in its place is read too
     marker = tmp_path / "MARKER"
@@ -291,6 +294,7 @@ def test_a_disk_without_room_is_found_before_the_export_writes(capsys, tmp_path,
     assert sorted(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_file_size_limit_is_found_before_hdf5_meets_it(tmp_path):
     # ulimit -f fails HDF5's writes as a full disk does; h5py then crashed the process
     def limit() -> None:

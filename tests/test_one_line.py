@@ -105,6 +105,7 @@ def interrupted(after: set[str], delay: float) -> None:
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.1, 0.3, 0.6, 1.0, 2.0, 3.0])
+@pytest.mark.slow
 def test_ctrl_c_at_any_early_moment_is_one_line_and_status_130(delay):
     """From the command line's first import (``oneshot.errors``): during the imports, the
     parsing, the work.  Before it, the interpreter's own start and runpy's search for
@@ -113,6 +114,7 @@ def test_ctrl_c_at_any_early_moment_is_one_line_and_status_130(delay):
 
 
 @pytest.mark.parametrize("attempt", range(3))
+@pytest.mark.slow
 def test_ctrl_c_inside_torchs_initialisation_is_one_line_and_status_130(attempt):
     """When torch's import has just loaded ``queue``, in its C++ initialisation, where a
     KeyboardInterrupt terminates the process (SIGABRT, pybind11::error_already_set) in 3
@@ -179,6 +181,7 @@ def _delete(path: Path, key: str) -> None:
     pytest.param("Pendulum-v1-optimal", lambda path: _set_unit(path, "provenance", ["x"]), "",
                  id="provenance-a-list"),
 ])
+@pytest.mark.slow
 def test_a_unit_record_edited_by_hand_is_one_line(tmp_path, unit, change, words):
     """The book's finished reproduction, resumed: every unit is done, so only the records are
     read; one of them is changed."""
@@ -242,6 +245,7 @@ print(result.samples, result.compile_seconds)
 """
 
 
+@pytest.mark.slow
 def test_a_broken_compiler_cache_falls_back_to_eager(tmp_path):
     cache = tmp_path / "cache"
     cache.write_text("a file, not a folder")
