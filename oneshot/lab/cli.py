@@ -176,8 +176,8 @@ def _add_imitate(parser: argparse.ArgumentParser) -> None:
 
 def _add_executor(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--executor", choices=["local", "serial", "ray"], default="local",
-                        help="where the units of work run: this machine's cores, or a Ray "
-                        "cluster (default: %(default)s)")
+                        help="where the units of work run: this machine's cores, one at a "
+                        "time in this process (serial), or a Ray cluster (default: %(default)s)")
     parser.add_argument("--address", help="with --executor ray: the cluster's address, "
                         "e.g. 10.0.0.5:6379 (default: start Ray on this machine)")
 

@@ -236,7 +236,7 @@ class SerialExecutor:
         pass
 
     def run(self, units: list[Unit], concurrency: int, progress: bool
-            ) -> Iterator[tuple[Unit, Outcome]]:
+            ) -> Generator[tuple[Unit, Outcome], None, None]:
         threads = torch.get_num_threads()
         show = progress and len(units) == 1  # as LocalExecutor's lone unit
         try:
@@ -245,7 +245,7 @@ class SerialExecutor:
                     outcome: Outcome = execute(unit.task, unit.settings, unit.inputs(),
                                                cores(), show)
                 except Exception as error:  # the task's own error, as a worker would send it
-                    outcome = describe(error)
+                    outcome = first_line(error, typed=True)
                 yield unit, outcome
         finally:
             torch.set_num_threads(threads)  # execute set the unit's; the driver keeps its own
