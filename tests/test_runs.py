@@ -40,7 +40,7 @@ def test_a_half_set_aside_run_and_an_unreplaceable_output_are_refused(tmp_path):
 def test_imitate_trains_every_seed_and_refuses_another_split(tmp_path, capsys):
     out = tmp_path / "out"
     summary = runs.imitate("CartPole-v1", "bc", None, 3, 3, {"samples": 400}, False, out,
-                           False, sweeps.executor("local"), "test")
+                           False, sweeps.executor("serial"), "test")
     assert summary["seeds"] == [3, 4, 5] and summary["samples"] == 400
     assert sorted(p.name for p in out.glob("policy_seed*.pt")) == [
         "policy_seed3.pt", "policy_seed4.pt", "policy_seed5.pt"]
@@ -49,7 +49,7 @@ def test_imitate_trains_every_seed_and_refuses_another_split(tmp_path, capsys):
     (out / "units" / "seeds90-99.json").write_text("{}")  # a group of some other split
     with pytest.raises(OneshotError, match="another split"):
         runs.imitate("CartPole-v1", "bc", None, 3, 3, {"samples": 400}, False, out, False,
-                     sweeps.executor("local"), "test")
+                     sweeps.executor("serial"), "test")
 
 
 def test_execute_refuses_what_is_not_a_notebook_before_running_anything(tmp_path):
