@@ -32,6 +32,7 @@ def png(fig: plt.Figure) -> bytes:
 
 
 def test_an_explorer_draws_now_and_again_when_any_control_moves():
+    open_before = plt.get_fignums()  # another test on this worker may have left one open
     height = ipywidgets.IntSlider(value=3, max=10)
     shown = ipywidgets.Checkbox(value=True)
     note = ipywidgets.HTML("a note")
@@ -47,7 +48,7 @@ def test_an_explorer_draws_now_and_again_when_any_control_moves():
     assert image.value == png(bar(7))
     shown.value = True
     assert image.value == png(bar(2))
-    assert plt.get_fignums() == []  # every figure drawn was closed
+    assert plt.get_fignums() == open_before  # every figure drawn was closed
 
 
 def constant_torque(torque: float) -> Policy:
