@@ -1,0 +1,1 @@
+"""Properties of oneshot.bc that the mutation pass (README, "Development") left unguarded."""

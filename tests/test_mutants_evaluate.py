@@ -1,0 +1,1 @@
+"""Properties of oneshot.evaluate that the mutation pass (README, "Development") left unguarded."""

@@ -1,0 +1,1 @@
+"""Properties of oneshot.gan that the mutation pass (README, "Development") left unguarded."""

@@ -1,0 +1,1 @@
+"""Properties of oneshot.windows that the mutation pass (README, "Development") left unguarded."""
