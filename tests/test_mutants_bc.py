@@ -31,4 +31,5 @@ def test_a_clone_is_trained_for_its_budget_and_is_its_own_policy(cartpole_demo):
     assert [record["samples"] for record in result.curves] == [120, 200, 300]
     states = cartpole_demo.observations
     np.testing.assert_array_equal(result.policy()(states), result.policy(0)(states))
+    assert bc.train_plain(bc.default_config("CartPole-v1", samples=10), cartpole_demo).seeds == [0]
     assert bc.default_config("CartPole-v1", window=9) == bc.BCConfig("CartPole-v1", window=9)

@@ -69,6 +69,8 @@ def test_a_one_seed_result_is_its_own_policy_and_its_snapshots_are_policies(cart
     assert result.samples == 400 and result.seeds == [1]
     states = cartpole_demo.observations
     np.testing.assert_array_equal(result.policy()(states), result.policy(0)(states))
+    default_seed = gan.train_plain(gan.default_config("CartPole-v1", samples=10), cartpole_demo)
+    assert default_seed.seeds == [0]
     untrained, _ = gan.initial_networks(config, result.data, seed=1)
     result.snapshots = [{"samples": 0, "generator": [untrained.state_dict()]}]
     generator = mlp([4, 32, 32, 2])

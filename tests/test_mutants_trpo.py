@@ -234,12 +234,22 @@ def test_the_value_fit_descends_the_squared_error_over_every_state_each_epoch():
     assert loss == pytest.approx(last, abs=1e-6)
 
 
-def test_improve_hands_trpo_standardised_advantages_and_the_critic_gae_targets(monkeypatch):
+def test_with_no_epochs_the_critic_is_left_as_it_is():
+    critic = _Constant()
+    config = trpo.TRPOConfig("CartPole-v1", value_epochs=0)
+    loss = trpo.update_value(critic, torch.optim.SGD(critic.parameters(), lr=0.1),
+                             torch.zeros(4, 1), torch.ones(4), config, torch.Generator())
+    assert loss == 0.0 and critic.b.item() == 0.0 and not critic.seen
+
+
+@pytest.mark.parametrize("action_shape", [(), (1,)])
+def test_improve_hands_trpo_standardised_advantages_and_the_critic_gae_targets(
+        monkeypatch, action_shape):
     steps, envs = 6, 2
     generator = torch.Generator().manual_seed(0)
     rollout = trpo.Rollout(
         observations=torch.randn(steps, envs, 4, generator=generator),
-        actions=torch.randint(0, 2, (steps, envs), generator=generator).float(),
+        actions=torch.randn(steps, envs, *action_shape, generator=generator),
         log_probs=torch.full((steps, envs), -0.7), rewards=torch.rand(steps, envs),
         terminated=torch.zeros(steps, envs), ended=torch.zeros(steps, envs),
         next_observations=torch.randn(steps, envs, 4, generator=generator),
@@ -253,7 +263,7 @@ def test_improve_hands_trpo_standardised_advantages_and_the_critic_gae_targets(m
         return {"accepted": True, "shrinks": 0, "kl": 0.0}
 
     def value_fit(critic, optimizer, obs, targets, config, rng):
-        seen["value"] = (obs, targets)
+        seen["value"] = (obs, targets, rng)
         return 1.5
 
     monkeypatch.setattr(trpo, "update_policy", policy_step)
@@ -269,12 +279,13 @@ def test_improve_hands_trpo_standardised_advantages_and_the_critic_gae_targets(m
                                    rollout.ended, 0.9, 0.8)
     batch = seen["batch"]
     torch.testing.assert_close(batch["obs"], rollout.observations.reshape(12, 4))
-    torch.testing.assert_close(batch["actions"], rollout.actions.reshape(12))
+    torch.testing.assert_close(batch["actions"], rollout.actions.reshape(12, *action_shape))
     torch.testing.assert_close(batch["log_probs"], rollout.log_probs.reshape(12))
     flat = advantages.reshape(-1)
     torch.testing.assert_close(batch["advantages"], (flat - flat.mean()) / flat.std())
     torch.testing.assert_close(seen["value"][0], batch["obs"])
     torch.testing.assert_close(seen["value"][1], targets.reshape(-1))
+    assert seen["value"][2] is generator  # the run's own draws, so a seed repeats
 
 
 def test_advantages_are_standardised_within_the_batch():
