@@ -1,4 +1,4 @@
-"""Properties of oneshot.bc that the mutation pass (README, "Development") left unguarded."""
+"""BC's two losses against torch's own, and a plain run's budget, curve and policy."""
 
 import numpy as np
 import torch

@@ -1,4 +1,4 @@
-"""Properties of oneshot.evaluate that the mutation pass (README, "Development") left unguarded."""
+"""The evaluation's summary, its limits, a policy that returns no number, and the bootstrap."""
 
 import numpy as np
 import pytest
@@ -34,7 +34,7 @@ def test_the_episodes_a_record_names_are_the_episodes_played():
 def test_the_episode_count_and_the_seeds_have_their_limits():
     with pytest.raises(OneshotError, match=f"more than the {MAX_EPISODES:,} allowed"):
         evaluate("CartPole-v1", lean_policy, episodes=MAX_EPISODES + 1)
-    with pytest.raises(OneshotError, match="pass 2"):
+    with pytest.raises(OneshotError, match=r"episode seeds 4294967295\.\.4294967296 pass"):
         evaluate("CartPole-v1", lean_policy, episodes=2, seed=2**32 - 1)
     last = evaluate("CartPole-v1", lean_policy, episodes=1, seed=2**32 - 1)  # the last seed plays
     assert last.seeds == {"first": 2**32 - 1, "count": 1}
@@ -67,6 +67,12 @@ def test_return_statistics_summarise_seeds_and_episodes():
     assert stats["std_seeds"] == pytest.approx(np.std([3.0, 6.0, 1.0]))
     low, high = stats["ci95"]
     assert 1.0 <= low < stats["mean"] < high <= 6.0
+
+
+def test_whole_number_returns_come_back_as_floats():
+    stats = return_statistics([[1, 2], [3, 5]], resamples=10)
+    assert stats["returns"] == [[1.0, 2.0], [3.0, 5.0]]
+    assert all(type(r) is float for row in stats["returns"] for r in row)
 
 
 def test_the_interval_resamples_seeds_then_episodes():

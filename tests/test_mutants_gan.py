@@ -1,9 +1,8 @@
-"""Properties of oneshot.gan that the mutation pass (README, "Development") left unguarded."""
+"""The GAN's own parts: its chosen settings, G's action as D sees it, eq. 4.6, D's verdicts."""
 
 import numpy as np
 import pytest
 import torch
-import torch.nn.functional as F
 
 from oneshot import gan
 from oneshot.envs import env_spaces
@@ -100,18 +99,18 @@ def test_the_shortcut_measures_read_each_snapshot(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=200, hidden=(4,))
     result = gan.train_plain(config, cartpole_demo, seed=0)
     generator, discriminator = gan.initial_networks(config, result.data, seed=0)
-    with torch.no_grad():  # a generator sure of action 1 everywhere, and D's last layer opened
-        generator[-1].bias.copy_(torch.tensor([-30.0, 30.0]))
-        generator[-1].weight.zero_()
+    with torch.no_grad():  # a generator that mostly prefers action 1, more on some states
+        generator[-1].bias.copy_(torch.tensor([-1.0, 1.0]))
     result.snapshots = [{"generator": [generator.state_dict()],
                          "discriminator": [discriminator.state_dict()]}]
     distance, margin = gan.shortcut_measures(result, 0)
     assert distance.shape == margin.shape == (1,)
-    assert distance[0] == pytest.approx(0.0, abs=1e-6)  # one-hot: no distance to cover
     states, expert = result.data.states, result.data.expert_actions
-    same = expert.argmax(-1) == 1
     with torch.no_grad():
+        probabilities = torch.softmax(generator(states), -1)
+        assert 0 < probabilities[:, 0].mean() < 0.5  # both actions are chosen somewhere
         d_expert = torch.sigmoid(discriminator(torch.cat([states, expert], -1)))
-        hard = F.one_hot(torch.ones(len(states), dtype=torch.long), 2).float()
-        d_soft = torch.sigmoid(discriminator(torch.cat([states, hard], -1)))
-    assert margin[0] == pytest.approx((d_expert[same] - d_soft[same]).mean().item(), abs=1e-5)
+        d_soft = torch.sigmoid(discriminator(torch.cat([states, probabilities], -1)))
+    same = probabilities.argmax(-1) == expert.argmax(-1)
+    assert distance[0] == pytest.approx(torch.median(1 - probabilities.max(-1).values).item())
+    assert margin[0] == pytest.approx((d_expert[same] - d_soft[same]).mean().item(), abs=1e-6)

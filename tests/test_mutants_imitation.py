@@ -1,4 +1,4 @@
-"""Properties of oneshot.imitation that the mutation pass (README, "Development") left unguarded."""
+"""What the GAN and BC share, checked setting by setting and against the formulas it implements."""
 
 from dataclasses import replace
 

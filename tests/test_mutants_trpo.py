@@ -1,6 +1,4 @@
-"""Properties of oneshot.trpo that the mutation pass (README, "Development") left unguarded.
-
-TRPO's update is checked against the textbook formulas, computed here independently with
+"""TRPO's update, checked against the textbook formulas, computed here independently with
 torch.distributions and an explicit Hessian: the log-probabilities and the KL of both
 policy families, the natural-gradient step scaled to the trust region's edge, the line
 search's shrinking, the value fit's minibatches and what ``improve`` hands them.

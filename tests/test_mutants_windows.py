@@ -1,4 +1,4 @@
-"""Properties of oneshot.windows that the mutation pass (README, "Development") left unguarded."""
+"""Windows of several demonstrations, the two window orders and the lengths a window may have."""
 
 import itertools
 
