@@ -65,7 +65,7 @@ def test_the_discriminator_sees_a_state_and_an_action_encoded_as_the_experts(car
 def test_a_one_seed_result_is_its_own_policy_and_its_snapshots_are_policies(cartpole_demo):
     config = gan.default_config("CartPole-v1", samples=400, window=10, windows_per_update=4)
     result = gan.train_plain(config, cartpole_demo, seed=1)
-    assert result.samples == 400 and result.seeds == [1]
+    assert result.samples == 400 and result.seeds == [1] and result.seconds > 0
     states = cartpole_demo.observations
     np.testing.assert_array_equal(result.policy()(states), result.policy(0)(states))
     default_seed = gan.train_plain(gan.default_config("CartPole-v1", samples=10), cartpole_demo)

@@ -45,6 +45,9 @@ def test_demonstrations_are_checked_for_presence_environment_and_length(cartpole
         imitation.check_demonstrations([], "CartPole-v1")
     with pytest.raises(OneshotError, match="is for CartPole-v1, not Pendulum-v1"):
         imitation.check_demonstrations([cartpole_demo], "Pendulum-v1")
+    one_step = replace(cartpole_demo, observations=cartpole_demo.observations[:1],
+                       actions=cartpole_demo.actions[:1], rewards=cartpole_demo.rewards[:1])
+    imitation.check_demonstrations(one_step, "CartPole-v1")  # no window asked: one step will do
     length = len(cartpole_demo)
     imitation.check_demonstrations(cartpole_demo, "CartPole-v1", window=length)
     with pytest.raises(OneshotError, match=f"window m={length + 1} is longer"):
