@@ -10,7 +10,7 @@ discriminator's opinion.  It is the obvious baseline for a model that, like
 the paper's GAN, only ever sees the demonstration's states.
 
 As for the GAN, :func:`train_plain` is one seed written plainly and
-:func:`train` is K seeds at once, fast (``oneshot.fast.batched``, ``oneshot.fast.compiled``).
+:func:`oneshot.fast.bc.train` is K seeds at once, fast.
 """
 
 import time

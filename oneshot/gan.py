@@ -34,13 +34,13 @@ iterations is a definite budget.
 
 Two trainers run this one algorithm.  :func:`train_plain` is one seed written
 the plain way, two ``nn.Sequential`` networks, ``torch.optim.Adam`` and
-autograd: chapter 4's listing.  :func:`train` is K seeds at once, fast: the
-same update with its gradients written out (:func:`fast_update`, on the
-stacked networks of ``oneshot.fast.batched``), compiled by ``oneshot.fast.compiled``
-for long runs; the tests hold it to the plain one within tolerances.  What
-the GAN shares with BC and GAIL (the demonstration as tensors, the windows,
-the trained G as a policy and its checkpoint) is in ``oneshot.imitation``;
-this module holds the GAN's own parts.
+autograd: chapter 4's listing.  :func:`oneshot.fast.gan.train` is K seeds
+at once, fast: the same update with its gradients written out, on the stacked
+networks of ``oneshot.fast.batched``, compiled for long runs; the tests hold
+it to the plain one within tolerances.  What the GAN shares with BC and GAIL
+(the demonstration as tensors, the windows) is in ``oneshot.imitation``, the
+trained G as a policy and its checkpoint in ``oneshot.generator``; this
+module holds the GAN's own parts.
 """
 
 import time
@@ -182,7 +182,7 @@ def initial_networks(config: GANConfig, data: DemoTensors, seed: int
                      ) -> tuple[nn.Sequential, nn.Sequential]:
     """G and D as their seed makes them: ``torch.manual_seed(seed)``, then G, then D.
 
-    Both trainers start from here, so seed k of :func:`train` starts from the
+    Both trainers start from here, so seed k of :func:`oneshot.fast.gan.train` starts from the
     weights :func:`train_plain` starts from; BC (``oneshot.bc``) starts from
     the same G, through ``oneshot.imitation.initial_generator``.
     """
@@ -195,7 +195,7 @@ def initial_networks(config: GANConfig, data: DemoTensors, seed: int
 def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANResult:
     """The paper's GAN for one seed, written plainly: chapter 4's listing, eqs. 4.1, 4.3 and 4.6.
 
-    :func:`train` is the same algorithm for several seeds at once.
+    :func:`oneshot.fast.gan.train` is the same algorithm for several seeds at once.
     """
     check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)

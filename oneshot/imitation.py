@@ -14,9 +14,10 @@ way, and the first two also train and ship the same generator G(s) -> a:
   (:func:`discriminator_loss`);
 - the batches of sub-demonstrations tau_k, in a fresh random order every
   pass (:class:`WindowBatches`, chapter 3);
-- the loss curves (:class:`Curves`);
-- the trained G as a deterministic policy, and its checkpoint
-  (:class:`GeneratorPolicy`, :func:`save_policies`, :func:`load_policy`).
+- the loss curves (:class:`Curves`).
+
+The trained G as a deterministic policy, and its checkpoint, are in
+``oneshot.generator``.
 """
 
 from collections.abc import Sequence
