@@ -30,6 +30,7 @@ from oneshot.storage.writing import (
 
 if TYPE_CHECKING:  # the command line imports this module; torch loads only when work starts
     from oneshot.demos import Demonstration
+    from oneshot.evaluate import Evaluation
     from oneshot.lab.sweeps import Executor, Unit
 
 Say = Callable[[str], None]
@@ -92,21 +93,15 @@ def expert(env_id: str, seed: int, steps: int | None, out: Path, overwrite: bool
     """Train a TRPO expert into ``out``: expert.pt, curve.json, summary.json (chapter 2)."""
     with output_folder(out, ["expert.pt", "curve.json", "summary.json"], overwrite, say):
         from oneshot.lab.methods import train_expert
-        from oneshot.lab.provenance import run_record
 
         result, evaluation = train_expert(env_id, seed, steps, out / "expert.pt",
                                           {"command": command}, progress=True)
-        summary = {
+        summary = _finish_one_run(out, result.curve, {
             "env": env_id, "seed": seed, "steps": result.steps,
             "seconds": round(result.seconds, 2),
             "steps_per_second": round(result.steps / result.seconds),
-            "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
-            "eval_std": evaluation.std, "provenance": run_record(command),
-        }
-        write_json(out / "curve.json", result.curve)
-        write_json(out / "summary.json", summary)
-    say(f"{env_id}: {result.steps} steps in {result.seconds:.1f} s; deterministic return "
-        f"{evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} episodes")
+        }, evaluation, command)
+    say(f"{env_id}: {result.steps} steps in {result.seconds:.1f} s; {_scored(evaluation)}")
     return summary
 
 
@@ -115,7 +110,6 @@ def gail(env_id: str, demo: str | None, mirrored: bool, seed: int, steps: int | 
     """Imitate one demonstration by GAIL into ``out``: policy.pt, curve.json, summary.json."""
     with output_folder(out, ["policy.pt", "curve.json", "summary.json"], overwrite, say):
         from oneshot.lab.methods import train_gail
-        from oneshot.lab.provenance import run_record
         from oneshot.symmetry import augment, mirror
 
         name, recorded = demonstration(env_id, demo)
@@ -123,17 +117,30 @@ def gail(env_id: str, demo: str | None, mirrored: bool, seed: int, steps: int | 
         result, evaluation = train_gail(env_id, demos, seed, steps, out / "policy.pt",
                                         {"command": command, "demo": name}, progress=True)
         agent = result.agent
-        summary = {
+        summary = _finish_one_run(out, agent.curve, {
             "env": env_id, "seed": seed, "steps": agent.steps,
             "seconds": round(agent.seconds, 2), "demo": name, "mirror": mirrored,
-            "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
-            "eval_std": evaluation.std, "provenance": run_record(command),
-        }
-        write_json(out / "curve.json", agent.curve)
-        write_json(out / "summary.json", summary)
-    say(f"{env_id} GAIL: {agent.steps} steps in {agent.seconds:.1f} s; deterministic return "
-        f"{evaluation.mean:.2f} +- {evaluation.std:.2f} over {len(evaluation.returns)} episodes")
+        }, evaluation, command)
+    say(f"{env_id} GAIL: {agent.steps} steps in {agent.seconds:.1f} s; {_scored(evaluation)}")
     return summary
+
+
+def _finish_one_run(out: Path, curve: list, summary: dict, evaluation: "Evaluation",
+                    command: str) -> dict:
+    """``summary`` with the evaluation and the provenance added, written with the curve: the
+    summary last, since its presence says the run finished."""
+    from oneshot.lab.provenance import run_record
+
+    summary = {**summary, "evaluation_seeds": evaluation.seeds, "eval_mean": evaluation.mean,
+               "eval_std": evaluation.std, "provenance": run_record(command)}
+    write_json(out / "curve.json", curve)
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _scored(evaluation: "Evaluation") -> str:
+    return (f"deterministic return {evaluation.mean:.2f} +- {evaluation.std:.2f} over "
+            f"{len(evaluation.returns)} episodes")
 
 
 def record_demo(env_id: str, expert_file: str | None, seed: int, out: Path | None,
@@ -183,14 +190,10 @@ def record_demo(env_id: str, expert_file: str | None, seed: int, out: Path | Non
 def seed_groups(seeds: Sequence[int], slots: int) -> list[list[int]]:
     """``seeds`` in as many contiguous, near-equal groups as the executor runs units at once
     (each group one batched computation), never an empty one."""
+    import numpy as np
+
     count = min(len(seeds), max(1, slots))
-    size, extra = divmod(len(seeds), count)
-    groups, start = [], 0
-    for i in range(count):
-        end = start + size + (i < extra)
-        groups.append(list(seeds[start:end]))
-        start = end
-    return groups
+    return [group.tolist() for group in np.array_split(np.asarray(seeds), count)]
 
 
 def imitate(env_id: str, method: str, demo: str | None, first_seed: int, count: int,
