@@ -114,6 +114,10 @@ PHONE = {"width": 400, "height": 860}
 """A phone's width: no page may scroll sideways there either."""
 TIMEOUT_MS = 20_000
 SCREENSHOT_TIMEOUT_MS = 90_000
+# The full-page captures are for a person to look at, not for a check: JPEG, because encoding
+# the long pages as PNG took 2 to 3 times as long (11.4 s against 4.1 s for the API page's
+# 150,000 px, on a busy 2-core machine), twice on every page.
+FULL_PAGE = {"full_page": True, "type": "jpeg", "quality": 80, "timeout": SCREENSHOT_TIMEOUT_MS}
 
 CONFIG = yaml.safe_load((ROOT / "_config.yml").read_text())
 
@@ -722,9 +726,7 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         problems += check_captions(page)
         problems += check_exercises(page, toc_page)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        # a full-page capture of the long API page takes most of 20 s on a busy 2-core machine
-        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.png", full_page=True,
-                        timeout=SCREENSHOT_TIMEOUT_MS)
+        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.jpg", **FULL_PAGE)
         problems += check_animations(page)
 
         # The clicks leave focus and scroll inside the page; a focused element
@@ -733,8 +735,7 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         page.emulate_media(color_scheme="dark")
         page.wait_for_function("() => document.documentElement.dataset.theme === 'dark'")
         page.wait_for_timeout(300)  # let the restyled page repaint before the screenshot
-        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.png", full_page=True,
-                        timeout=SCREENSHOT_TIMEOUT_MS)
+        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.jpg", **FULL_PAGE)
         problems += check_dark_mode(page)
         problems += log.problems()
     finally:
