@@ -96,7 +96,7 @@ class GANConfig(ImitationConfig):
 
 CHOSEN: dict[str, dict] = {
     "CartPole-v1": {"discrete_input": "softmax"},
-    "Pendulum-v1": {},
+    "Pendulum-v1": {"window": 100, "windows_per_update": 4},
     "Hopper-v5": {"window": 100, "windows_per_update": 4},
 }
 """Per environment, the settings chapter 4's study chose on the validation episodes: the
