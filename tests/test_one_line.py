@@ -228,6 +228,7 @@ def test_a_window_longer_than_the_demonstration_is_refused_before_any_unit(tmp_p
 
 
 def test_a_one_step_demonstration_is_refused_before_any_unit(tmp_path):
+    from oneshot import gan
     from oneshot.demos import Demonstration
 
     shipped_demo = Demonstration.load(shipped.demo_path("Pendulum-v1"), "Pendulum-v1")
@@ -236,7 +237,8 @@ def test_a_one_step_demonstration_is_refused_before_any_unit(tmp_path):
     one_step.save(tmp_path / "one.npz")
     run = oneshot("imitate", "--env", "Pendulum-v1", "--seed", "0", "--samples", "2000",
                   "--demo", str(tmp_path / "one.npz"), "--out", str(tmp_path / "out"))
-    line = one_line(run, 2, f"window m={protocol.WINDOW} is longer than the demonstration (T=1)")
+    window = gan.default_config("Pendulum-v1").window  # the study's choice, not the paper's 50
+    line = one_line(run, 2, f"window m={window} is longer than the demonstration (T=1)")
     assert "again" not in line and not (tmp_path / "out").exists()
 
 
