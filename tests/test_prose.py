@@ -28,6 +28,9 @@ DECIMAL = re.compile(r"(?<![\w.])[-−]?\d+\.\d+(?![\w.])")
 GLUED = re.compile(r"\{glue(?::text)?\}`[^`]*`")
 MATH = re.compile(r"\$\$.*?\$\$|\$[^$\n]*\$", re.S)
 """Equations: their numbers are constants (the 0.01 of a KL bound), not results."""
+CODE = re.compile(r"^```(?:python|bash)\n.*?^```", re.S | re.M)
+"""A code block of an exercise's solution: its numbers are the reader's inputs
+(``torch.tensor([10.0])``), not results. A figure's or table's fence is prose and is read."""
 
 
 def summary_numbers(value, into: set[float]) -> set[float]:
@@ -63,8 +66,9 @@ def markdown_of(page: Path) -> str:
 
 
 def typed_results(text: str, numbers: set[float], quoted: set[float]) -> list[str]:
-    """The decimals of ``text``, outside glue roles and math, that a result rounds to."""
-    text = MATH.sub(" ", GLUED.sub(" ", text))
+    """The decimals of ``text``, outside glue roles, math and code blocks, that a result
+    rounds to."""
+    text = MATH.sub(" ", GLUED.sub(" ", CODE.sub(" ", text)))
     found = []
     for match in DECIMAL.finditer(text):
         typed = match.group().replace("−", "-")
@@ -80,8 +84,9 @@ def typed_results(text: str, numbers: set[float], quoted: set[float]) -> list[st
 def test_the_scanner_finds_a_typed_result_and_spares_glue_math_and_quotations():
     numbers = {450.5812, -1244.3719, 0.0123}
     text = ("GAN scores 450.58, and {glue:text}`gan_mean:.2f` glued; the expert −1244.4; "
-            "eq. (2.5); $0.012$; the paper's 317.97; version 1.4.0")
-    assert typed_results(text, numbers, {317.97}) == ["450.58", "−1244.4"]
+            "eq. (2.5); $0.012$; the paper's 317.97; version 1.4.0\n"
+            "```python\nx = 450.58\n```\n```{glue:figure} f\nA caption, 450.58 here\n```\n")
+    assert typed_results(text, numbers, {317.97}) == ["450.58", "−1244.4", "450.58"]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda page: page.name)
