@@ -15,3 +15,96 @@ def test_small_multiples_draw_one_row_per_window(cartpole_demo, windows):
     for row, (m, k) in zip(rows, windows, strict=True):
         assert f"m = {m}: pairs t = {k} to {k + m - 1}" in row.axes[0].get_title()
     plt.close(fig)
+
+
+# --- the house style (oneshot.pictures.style) ----------------------------------
+
+import base64  # noqa: E402
+import io  # noqa: E402
+import re  # noqa: E402
+
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from oneshot.pictures import page, render, style  # noqa: E402
+from oneshot.pictures.figures import loss_curves, plot_window, state_distribution  # noqa: E402
+from oneshot.policies import RandomPolicy  # noqa: E402
+
+
+@pytest.fixture
+def styled():
+    with plt.rc_context():
+        style.use()
+        yield
+
+
+def test_the_style_draws_a_column_wide_figure_and_saves_it_at_twice_its_size(styled):
+    fig = plt.figure()
+    assert fig.get_figwidth() == pytest.approx(style.COLUMN)
+    assert fig.dpi == style.DPI and plt.rcParams["savefig.dpi"] == style.DPI * style.RETINA
+    sizes = [value for key, value in style.RC.items()
+             if key.endswith(("fontsize", "labelsize", "titlesize", "font.size"))]
+    assert min(sizes) >= style.SMALLEST_PT and style.px(style.SMALLEST_PT) >= 10
+    plt.close(fig)
+
+
+def _drawn(cartpole_demo) -> dict:
+    curves = [{"samples": s, "d_loss": [1.3], "g_loss": [0.7], "d_expert": [0.5],
+               "d_generated": [0.5]}
+              for s in (0, 100, 200)]
+    episode = render.render_episode("CartPole-v1", RandomPolicy("CartPole-v1", seed=0), 0,
+                                    frames_at=[0, 5, 9])
+    labels = ["x", "v", "theta", "omega"]
+    return {
+        "explorer": lambda: render.explorer_view(episode, 0, labels, "push"),
+        "plot_window": lambda: plot_window(cartpole_demo, 10, 0, labels, "push"),
+        "small multiples": lambda: window_small_multiples(cartpole_demo, [(10, 0), (5, 3)],
+                                                          labels, "push"),
+        "loss curves": lambda: loss_curves(curves, "a run"),
+        "state distribution": lambda: state_distribution(
+            cartpole_demo, {"a": cartpole_demo.observations, "b": cartpole_demo.observations},
+            (0, 2), ("x", "theta")),
+        "filmstrip": lambda: render.filmstrip(episode.frames, [0, 1, 2], title="t"),
+        "comparison": lambda: render.comparison_filmstrip(
+            "CartPole-v1", {"one": RandomPolicy("CartPole-v1", seed=0),
+                            "two": RandomPolicy("CartPole-v1", seed=1)}, 0, [0, 5, 400]),
+    }
+
+
+def test_every_picture_is_drawn_within_the_column_with_readable_text(styled, cartpole_demo):
+    for name, draw in _drawn(cartpole_demo).items():
+        fig = draw()
+        assert fig.get_figwidth() <= style.COLUMN + 1e-9, name
+        assert style.smallest_text(fig) >= style.SMALLEST_PT, name
+        plt.close(fig)
+
+
+def test_an_ended_episode_shows_a_blank_frame_as_tall_as_the_others(styled, cartpole_demo):
+    fig = _drawn(cartpole_demo)["comparison"]()
+    fig.canvas.draw()
+    heights = {round(ax.get_window_extent().height) for ax in fig.axes}
+    assert len(heights) == 1, heights
+    plt.close(fig)
+
+
+def test_every_frame_of_a_task_is_cut_to_the_same_box():
+    a = render.render_episode("Pendulum-v1", RandomPolicy("Pendulum-v1", seed=0), 0, max_steps=3)
+    b = render.render_episode("Pendulum-v1", RandomPolicy("Pendulum-v1", seed=1), 7, max_steps=3)
+    assert a.frames.shape == b.frames.shape == (3, 134, 134, 3)
+
+
+def test_an_animation_is_shown_at_its_css_width_with_twice_the_pixels():
+    frames = np.zeros((2, 40, 60, 3), np.uint8)
+    html = render.animations_side_by_side([frames, frames[:1]], ["a", None], size=1.0)
+    (shown,) = re.findall(r'<img style="width: (\d+)px" id="_anim_img', html)
+    first = re.search(r'data:image/png;base64,([^"]+)"', html).group(1)
+    with Image.open(io.BytesIO(base64.b64decode(first))) as png:
+        assert png.width == style.RETINA * int(shown) == style.RETINA * 2 * 150
+
+
+def test_a_glued_figure_is_closed(monkeypatch):
+    glued = {}
+    monkeypatch.setattr("myst_nb.glue", lambda name, value, display: glued.update({name: value}))
+    fig = plt.figure()
+    page.figure("fig-x", fig)
+    assert glued == {"fig-x": fig} and not plt.fignum_exists(fig.number)

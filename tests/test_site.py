@@ -53,7 +53,15 @@ Per page it checks, and reports every failure at once:
   than the text column (an equation, a table, an API signature) wraps or
   scrolls inside its own box;
 - at 1280 px every display equation fits the text column (a wide one would
-  scroll in its own box, which the page's width cannot show);
+  scroll in its own box, which the page's width cannot show), and so do every
+  code block a reader sees (a cell's source, a listing of the package) and
+  every table;
+- every image is shown at the CSS width it was drawn for, at 1280 px and at
+  400 px (where a wide one scrolls in its box rather than shrink its text),
+  and at 1280 px it has at least 1.5 pixels per CSS pixel (a retina PNG);
+- no visible cell shows plumbing (``glue(``, ``plt.close``), and the text
+  carries none of the lab's notes (``LAB_NOTES``: an issue, a run id, a path
+  of the machine that made a result, a raw provenance field);
 - every figure and animation outside a widget has a numbered caption, and
   every chapter (a page of a numbered part) has at least two exercises, each
   with a solution;
@@ -560,6 +568,96 @@ def check_width(page: Any) -> list[str]:
     return [f"the page scrolls sideways by {overflow} px at {width} px wide: {culprits}"]
 
 
+RETINA_AT_LEAST = 1.5
+"""An article image has at least this many pixels per CSS pixel it is shown at, at 1280 px."""
+SHRUNK_BELOW = 0.98
+"""An image shown at less than this share of the CSS width it was drawn for is shrunk."""
+LAB_NOTES = {
+    "a tracker's issue": r"\bthe issue\b|\bissues? #?\d+\b",
+    "a former setting's name": r"\bprevious (?:TUNED|defaults?)\b",
+    "a run id": r"\b[a-z]\d+-\d+[a-z]-[a-z]\d+\b",
+    "a path of the machine that made a result": r"(?<![\w.])/(?:work|root|home)/",
+    "benchmark targets": r"\btargets? (?:missed|met)\b",
+    "a raw provenance field": r"\bgit_(?:commit|dirty)\b",
+}
+"""What a reader must not meet in a page's visible text (folded dropdowns are not visible):
+notes of the lab that made the book rather than of the book."""
+
+
+def check_code_fits(page: Any) -> list[str]:
+    """No code block a reader sees (a cell's source, a listing) is wider than its box."""
+    cut = page.evaluate(
+        """() => [...document.querySelectorAll('.bd-article pre')]
+            .filter(p => !p.closest('.cell_output') && p.getClientRects().length > 0)
+            .filter(p => p.scrollWidth > p.clientWidth + 1)
+            .map(p => [p.scrollWidth, p.clientWidth,
+                       p.textContent.split('\\n').reduce((a, b) => a.length >= b.length ? a : b)
+                        .trim().slice(0, 60)])"""
+    )
+    return [f"a code block is {wide} px wide in a {box} px box: {line!r}"
+            for wide, box, line in cut]
+
+
+def check_figures(page: Any, resolution: bool) -> list[str]:
+    """Every article image is shown at the CSS width it was drawn for, never shrunk.
+
+    Its drawn width is its ``width`` (attribute or style), which the book's
+    figures carry (``oneshot.pictures.style``). With ``resolution``, the image
+    also has at least ``RETINA_AT_LEAST`` pixels per CSS pixel shown.
+    """
+    images = page.evaluate(
+        """() => [...document.querySelectorAll('.bd-article img')]
+            .filter(i => i.getClientRects().length > 0 && i.getBoundingClientRect().width > 0)
+            .map(i => [(i.currentSrc || i.src).split('/').pop().slice(0, 40),
+                       parseFloat(i.getAttribute('width') || i.style.width) || 0,
+                       i.getBoundingClientRect().width, i.naturalWidth])"""
+    )
+    problems = []
+    for name, drawn, shown, natural in images:
+        if not drawn:
+            problems.append(f"an image has no CSS width to be shown at: {name}")
+        elif shown < SHRUNK_BELOW * drawn:
+            problems.append(f"an image drawn {drawn:.0f} px wide is shrunk to {shown:.0f} px: "
+                            f"{name}")
+        if resolution and natural < RETINA_AT_LEAST * shown:
+            problems.append(f"an image shown {shown:.0f} px wide has only {natural} pixels "
+                            f"(less than {RETINA_AT_LEAST}x): {name}")
+    return problems
+
+
+def check_tables_fit(page: Any) -> list[str]:
+    """No table is wider than the text column."""
+    wide = page.evaluate(
+        """() => {
+            const column = document.querySelector('.bd-article').getBoundingClientRect().width;
+            return [...document.querySelectorAll('.bd-article table')]
+                .filter(t => t.getClientRects().length > 0)
+                .filter(t => t.scrollWidth > column + 1)
+                .map(t => [t.scrollWidth, column,
+                           (t.querySelector('caption, tr') || t).textContent.trim().slice(0, 60)]);
+        }"""
+    )
+    return [f"a table is {w:.0f} px wide in a {c:.0f} px column: {head!r}" for w, c, head in wide]
+
+
+def check_no_plumbing(page: Any) -> list[str]:
+    """No visible cell shows the book's plumbing (gluing numbers, closing figures)."""
+    shown = page.evaluate(
+        """() => [...document.querySelectorAll('.bd-article div.cell_input')]
+            .filter(c => c.getClientRects().length > 0)
+            .map(c => c.textContent)
+            .filter(t => t.includes('glue(') || t.includes('plt.close'))
+            .map(t => t.trim().slice(0, 60))"""
+    )
+    return [f"a visible cell glues or closes figures: {text!r}" for text in shown]
+
+
+def check_lab_notes(page: Any) -> list[str]:
+    text = page.locator(".bd-article").inner_text()
+    return [f"{what} in the text: ...{text[max(0, m.start() - 40):m.end() + 20]!r}..."
+            for what, pattern in LAB_NOTES.items() for m in re.finditer(pattern, text)]
+
+
 def check_equations(page: Any) -> list[str]:
     """At desktop width every display equation fits its column, with no scrolling.
 
@@ -723,6 +821,11 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         problems += check_page_frame(page, toc_page)
         problems += check_width(page)
         problems += check_equations(page)
+        problems += check_code_fits(page)
+        problems += check_figures(page, resolution=True)
+        problems += check_tables_fit(page)
+        problems += check_no_plumbing(page)
+        problems += check_lab_notes(page)
         problems += check_captions(page)
         problems += check_exercises(page, toc_page)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
@@ -752,7 +855,7 @@ def test_page_fits_a_phone(browser: Any, site_url: str, toc_page: TocPage) -> No
     try:
         page.goto(urljoin(site_url, toc_page.html), wait_until="load")
         page.evaluate(_SETTLE)
-        problems = check_width(page)
+        problems = check_width(page) + check_figures(page, resolution=False)
     finally:
         context.close()
     assert not problems, f"{toc_page.html}:\n  " + "\n  ".join(problems)

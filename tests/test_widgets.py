@@ -95,13 +95,13 @@ def test_the_window_explorer_keeps_k_within_the_windows_of_m():
 
 def test_the_reproduction_explorer_films_the_chosen_seed_from_the_chosen_start(policies):
     learned = {10: policies["first"], 11: policies["second"]}
-    box = figures.reproduction_explorer(ENV, policies["expert"], learned, [0, 4], STEPS, width=6)
+    box = figures.reproduction_explorer(ENV, policies["expert"], learned, [0, 4], STEPS)
     training, start, image = box.children
 
     def expected(seed: int, reset: int) -> bytes:
         return png(render.comparison_filmstrip(
             ENV, {"TRPO expert": policies["expert"], f"GAN, seed {seed}": learned[seed]},
-            reset, STEPS, 6))
+            reset, STEPS))
 
     assert image.value == expected(10, 0)
     training.value = 11
@@ -112,13 +112,13 @@ def test_the_reproduction_explorer_films_the_chosen_seed_from_the_chosen_start(p
 def test_the_policy_explorer_says_when_a_pair_was_never_trained(policies):
     trained = {("GAN", "demo"): policies["first"], ("BC", "demo"): policies["second"],
                ("GAN", "mirror"): policies["third"]}
-    box = figures.policy_explorer(ENV, policies["expert"], trained, [0, 4], STEPS, width=6)
+    box = figures.policy_explorer(ENV, policies["expert"], trained, [0, 4], STEPS)
     method, ingredient, start, note, image = box.children
 
     def expected(chosen: tuple[str, str], reset: int) -> bytes:
         return png(render.comparison_filmstrip(
             ENV, {"TRPO expert": policies["expert"], "\n".join(chosen): trained[chosen]},
-            reset, STEPS, 6))
+            reset, STEPS))
 
     assert image.value == expected(("GAN", "demo"), 0)
     assert note.value == ""

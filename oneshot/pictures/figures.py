@@ -17,7 +17,8 @@ from oneshot.evaluate import return_statistics
 from oneshot.gan import discriminator_output
 from oneshot.imitation import DemoTensors
 from oneshot.lab.study import Ablation
-from oneshot.pictures.render import comparison_filmstrip
+from oneshot.pictures.render import comparison_filmstrip, sized_animation
+from oneshot.pictures.style import COLUMN, DPI, RETINA
 from oneshot.pictures.widgets import explorer
 from oneshot.policies import Policy
 from oneshot.windows import window_count
@@ -35,7 +36,7 @@ def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str]
     count = window_count(len(demo), m)
     if not 0 <= k < count:
         raise ValueError(f"k={k} is outside 0..{count - 1} for m={m}")
-    fig = fig or plt.figure(figsize=(9, 3.2), layout="constrained")
+    fig = fig or plt.figure(figsize=(COLUMN, 2.8), layout="constrained")
     fig.clear()
     states_ax, action_ax = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
     steps = np.arange(len(demo))
@@ -46,12 +47,12 @@ def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str]
     for ax in (states_ax, action_ax):
         ax.axvspan(k - 0.5, k + m - 0.5, color="gold", alpha=0.35, lw=0)
         ax.tick_params(labelsize=9)
-    states_ax.legend(fontsize=9, loc="upper right", ncol=len(state_labels), framealpha=0.9)
-    states_ax.set_ylabel("state", fontsize=10)
+    states_ax.legend(loc="upper right", ncol=len(state_labels), framealpha=0.9)
+    states_ax.set_ylabel("state")
     states_ax.set_title(f"window $\\tau_{{{k}}}$, m = {m}: pairs t = {k} to {k + m - 1}, "
-                        f"one of T − m + 1 = {count}", fontsize=11)
-    action_ax.set_ylabel(action_label, fontsize=10)
-    action_ax.set_xlabel("timestep t", fontsize=10)
+                        f"one of T − m + 1 = {count}", fontsize=10)
+    action_ax.set_ylabel(action_label)
+    action_ax.set_xlabel("timestep t")
     return fig
 
 
@@ -83,7 +84,7 @@ def window_explorer(demo: Demonstration, state_labels: Sequence[str], action_lab
 def window_small_multiples(demo: Demonstration, windows: Sequence[tuple[int, int]],
                            state_labels: Sequence[str], action_label: str) -> Figure:
     """:func:`plot_window` for several (m, k), one row each: the explorer's static form."""
-    fig = plt.figure(figsize=(9, 2.6 * len(windows)), layout="constrained")
+    fig = plt.figure(figsize=(COLUMN, 2.3 * len(windows)), layout="constrained")
     # unsqueezed, so that one window is a column of one subfigure too, not a bare subfigure
     rows = fig.subfigures(len(windows), 1, squeeze=False)[:, 0]
     for sub_fig, (m, k) in zip(rows, windows, strict=True):
@@ -100,7 +101,7 @@ def loss_curves(curves: list[dict], title: str) -> Figure:
     """
     samples = [point["samples"] for point in curves]
     # one panel above the other, so that the figure is read at a page's width
-    fig, (loss_ax, output_ax) = plt.subplots(2, 1, figsize=(7.2, 5.4), sharex=True,
+    fig, (loss_ax, output_ax) = plt.subplots(2, 1, figsize=(COLUMN, 4.8), sharex=True,
                                              layout="constrained")
     seeds = len(curves[0]["d_loss"])
     for k in range(seeds):
@@ -117,10 +118,10 @@ def loss_curves(curves: list[dict], title: str) -> Figure:
     output_ax.axhline(0.5, color="gray", lw=0.8, ls="--")
     for ax, label in ((loss_ax, "loss"), (output_ax, "mean output of D")):
         ax.set_ylabel(label)
-        ax.legend(fontsize=9, loc="upper right")
+        ax.legend(loc="upper right")
     output_ax.set_xlabel("iterations (state-action samples)")
     output_ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
-    fig.suptitle(title, fontsize=11)
+    fig.suptitle(title, fontsize=10)
     return fig
 
 
@@ -145,7 +146,7 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
     demo_angle = np.arctan2(demo.observations[:, 1], demo.observations[:, 0])
     near = np.abs(demo.observations[:, 2] - velocity) <= band
 
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=90, layout="constrained")
+    fig, ax = plt.subplots(figsize=(COLUMN, 3.4), layout="constrained")
     # D stays near 1/2, so the colour scale spans the largest departure from it
     spread = max(float(np.abs(m - 0.5).max()) for m in maps)
     image = ax.imshow(maps[0], origin="lower", aspect="auto", cmap="RdBu",
@@ -155,8 +156,8 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
     fig.colorbar(image, ax=ax, label="D(s, a): blue expert-like, red generated")
     ax.set_xlabel("pole angle (degrees, 0 = upright)")
     ax.set_ylabel("torque")
-    ax.legend(fontsize=8, loc="lower left")
-    title = ax.set_title("", fontsize=11)
+    ax.legend(loc="lower left")
+    title = ax.set_title("", fontsize=10)
 
     def show(i: int):
         image.set_data(maps[i])
@@ -165,9 +166,10 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
 
     show(0)
     movie = animation.FuncAnimation(fig, show, frames=len(maps), interval=400)
-    html = movie.to_jshtml(default_mode="once")
+    with plt.rc_context({"savefig.dpi": DPI * RETINA}):
+        html = movie.to_jshtml(default_mode="once")
     plt.close(fig)
-    return html
+    return sized_animation(html, fig)
 
 
 def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
@@ -185,7 +187,7 @@ def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
         return np.degrees(np.arctan2(observations[:, sin], observations[:, cos])), \
             observations[:, dims[1]]
 
-    fig, axes = plt.subplots(1, len(visited), figsize=(4.2 * len(visited), 3.4),
+    fig, axes = plt.subplots(1, len(visited), figsize=(COLUMN, 3.0 if len(visited) > 2 else 3.2),
                              squeeze=False, sharex=True, sharey=True, layout="constrained")
     demo_x, demo_y = project(demo.observations)
     if angle_from is not None:  # break the path where the angle wraps from 180 to -180 degrees
@@ -195,21 +197,19 @@ def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
         x, y = project(observations)
         ax.scatter(x, y, s=2, alpha=0.25, color="tab:orange", label=f"{name}: visited")
         ax.plot(demo_x, demo_y, color="black", lw=1.2, label="the demonstration")
-        ax.set_title(name, fontsize=9)
-        ax.set_xlabel(dim_labels[0], fontsize=9)
-        ax.legend(fontsize=7, loc="upper right", markerscale=4)
-    axes[0, 0].set_ylabel(dim_labels[1], fontsize=9)
+        ax.set_title(name)
+        ax.set_xlabel(dim_labels[0])
+        ax.legend(loc="upper right", markerscale=4)
+    axes[0, 0].set_ylabel(dim_labels[1])
     return fig
 
 
 def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy],
-                          start_seeds: Sequence[int], steps: Sequence[int],
-                          width: float = 12.0) -> "ipywidgets.VBox":
+                          start_seeds: Sequence[int], steps: Sequence[int]) -> "ipywidgets.VBox":
     """Pick a GAN training seed and a start state; redraws the Figure 3/4 layout (live Jupyter).
 
     ``learned`` maps a training seed to its policy; each view is
-    ``oneshot.pictures.render.comparison_filmstrip`` of the expert against that policy, ``width``
-    inches wide.
+    ``oneshot.pictures.render.comparison_filmstrip`` of the expert against that policy.
     """
     import ipywidgets
 
@@ -222,7 +222,7 @@ def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy
         seed = training.value
         return comparison_filmstrip(env_id, {"TRPO expert": expert,
                                              f"GAN, seed {seed}": learned[seed]},
-                                    start.value, steps, width)
+                                    start.value, steps)
 
     return explorer([training, start], view)
 
@@ -268,21 +268,21 @@ def ablation_plot(ax, ablation: Ablation, rows: dict[str, dict], expert: float,
         labels = [str(value) for value, _ in next(iter(ablation.series.values()))]
         ax.set_xticks(np.arange(len(labels)), labels)
     ax.axhline(expert, color="tab:green", ls="--", lw=1, label="TRPO expert")
-    ax.set_xlabel(ablation.axis, fontsize=9)
-    ax.set_ylabel("mean return (100 episodes per seed)", fontsize=9)
-    ax.set_title(title or ablation.title, fontsize=10)
+    ax.set_xlabel(ablation.axis)
+    ax.set_ylabel("mean return (100 episodes per seed)")
+    ax.set_title(title or ablation.title)
     ax.legend(fontsize=8)
 
 
 def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str], Policy],
-                    start_seeds: Sequence[int], steps: Sequence[int], width: float = 12.0,
+                    start_seeds: Sequence[int], steps: Sequence[int],
                     ingredient_label: str = "data") -> "ipywidgets.VBox":
     """Pick a method, an ingredient and a start state; the expert against that policy.
 
     ``policies`` maps (method, ingredient) to a trained policy: chapter 6's
     ingredient is the data (with or without the mirror image), chapter 7's the
     training seed, named by ``ingredient_label``.  The layout is
-    ``oneshot.pictures.render.comparison_filmstrip``, ``width`` inches wide, live in Jupyter.
+    ``oneshot.pictures.render.comparison_filmstrip``, live in Jupyter.
     A pair that was never trained keeps the last picture, under a note that says so.
     """
     import ipywidgets
@@ -303,6 +303,6 @@ def policy_explorer(env_id: str, expert: Policy, policies: dict[tuple[str, str],
         note.value = ""
         return comparison_filmstrip(env_id, {"TRPO expert": expert,
                                              f"{method.value}\n{ingredient.value}": chosen},
-                                    start.value, steps, width)
+                                    start.value, steps)
 
     return explorer([method, ingredient, start], view, notes=[note])

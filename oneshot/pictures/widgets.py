@@ -19,15 +19,17 @@ from typing import TYPE_CHECKING
 import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 
+from oneshot.pictures.style import DPI, RETINA
+
 if TYPE_CHECKING:
     import ipywidgets
 
 
-def figure_png(fig: Figure, dpi: int = 80) -> bytes:
+def figure_png(fig: Figure, dpi: int = DPI * RETINA) -> bytes:
     """``fig`` as the bytes of a PNG file, ``dpi`` dots per inch.
 
-    At 80 a 9-inch explorer is 720 pixels wide, enough for a page, and each of
-    the views the book's notebooks save is 20 to 120 kilobytes.
+    The default is the book's retina resolution (``oneshot.pictures.style``):
+    twice the pixels of the CSS size the page shows the picture at.
     """
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
@@ -54,6 +56,8 @@ def explorer(
         fig = draw()
         if fig is not None:
             image.value = figure_png(fig)
+            # the CSS width the figure was drawn for; its PNG has RETINA times the pixels
+            image.width = str(round(fig.get_figwidth() * DPI))
             plt.close(fig)
 
     redraw()

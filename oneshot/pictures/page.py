@@ -1,0 +1,38 @@
+"""What a chapter puts on its page: figures, numbers and tables, glued under a name.
+
+A chapter's text places each by name (myst-nb's ``{glue:figure}``,
+``{glue:text}``, ``{glue:md}``), so a number in a sentence is the number the
+chapter computed, and a figure has its caption and number in the text.  These
+three functions are the only place the book calls myst-nb's ``glue``; a
+visible cell says what it shows, not how it is stored.  myst-nb is imported
+when a function is called, so the package runs where it is not installed.
+"""
+
+from matplotlib import pyplot as plt
+from matplotlib.figure import Figure
+
+
+def figure(name: str, fig: Figure) -> None:
+    """Glue ``fig`` under ``name`` for the text's ``{glue:figure}``, and close it.
+
+    Closed, so that Jupyter does not also print it under the cell.
+    """
+    from myst_nb import glue
+
+    glue(name, fig, display=False)
+    plt.close(fig)
+
+
+def number(name: str, value: object) -> None:
+    """Glue ``value`` (a number, or a word) under ``name`` for ``{glue:text}``."""
+    from myst_nb import glue
+
+    glue(name, value, display=False)
+
+
+def table(name: str, markdown: str) -> None:
+    """Glue a Markdown table under ``name`` for the text's ``{glue:md}``."""
+    from IPython.display import Markdown
+    from myst_nb import glue
+
+    glue(name, Markdown(markdown), display=False)
