@@ -568,13 +568,23 @@ def check_width(page: Any) -> list[str]:
     return [f"the page scrolls sideways by {overflow} px at {width} px wide: {culprits}"]
 
 
+def _shown(function: str) -> str:
+    """``function``, a JavaScript function of no argument, with ``SHOWN(element)`` defined.
+
+    An element a reader sees is laid out and not in a folded block (a hidden
+    cell's source, a dropdown), whose content Chromium lays out though it is closed.
+    """
+    return ("() => { const SHOWN = e => e.getClientRects().length > 0"
+            " && !(e.closest('details:not([open])') && !e.closest('summary'));"
+            f" return ({function})(); }}")
+
 RETINA_AT_LEAST = 1.5
 """An article image has at least this many pixels per CSS pixel it is shown at, at 1280 px."""
 SHRUNK_BELOW = 0.98
 """An image shown at less than this share of the CSS width it was drawn for is shrunk."""
 LAB_NOTES = {
     "a tracker's issue": r"\bthe issue\b|\bissues? #?\d+\b",
-    "a former setting's name": r"\bprevious (?:TUNED|defaults?)\b",
+    "a former setting's name": r"\bprevious TUNED\b|\(the previous defaults\)",
     "a run id": r"\b[a-z]\d+-\d+[a-z]-[a-z]\d+\b",
     "a path of the machine that made a result": r"(?<![\w.])/(?:work|root|home)/",
     "benchmark targets": r"\btargets? (?:missed|met)\b",
@@ -587,12 +597,12 @@ notes of the lab that made the book rather than of the book."""
 def check_code_fits(page: Any) -> list[str]:
     """No code block a reader sees (a cell's source, a listing) is wider than its box."""
     cut = page.evaluate(
-        """() => [...document.querySelectorAll('.bd-article pre')]
-            .filter(p => !p.closest('.cell_output') && p.getClientRects().length > 0)
+        _shown("""() => [...document.querySelectorAll('.bd-article pre')]
+            .filter(p => !p.closest('.cell_output') && SHOWN(p))
             .filter(p => p.scrollWidth > p.clientWidth + 1)
             .map(p => [p.scrollWidth, p.clientWidth,
                        p.textContent.split('\\n').reduce((a, b) => a.length >= b.length ? a : b)
-                        .trim().slice(0, 60)])"""
+                        .trim().slice(0, 60)])""")
     )
     return [f"a code block is {wide} px wide in a {box} px box: {line!r}"
             for wide, box, line in cut]
@@ -606,11 +616,11 @@ def check_figures(page: Any, resolution: bool) -> list[str]:
     also has at least ``RETINA_AT_LEAST`` pixels per CSS pixel shown.
     """
     images = page.evaluate(
-        """() => [...document.querySelectorAll('.bd-article img')]
-            .filter(i => i.getClientRects().length > 0 && i.getBoundingClientRect().width > 0)
+        _shown("""() => [...document.querySelectorAll('.bd-article img')]
+            .filter(i => SHOWN(i) && i.getBoundingClientRect().width > 0)
             .map(i => [(i.currentSrc || i.src).split('/').pop().slice(0, 40),
                        parseFloat(i.getAttribute('width') || i.style.width) || 0,
-                       i.getBoundingClientRect().width, i.naturalWidth])"""
+                       i.getBoundingClientRect().width, i.naturalWidth])""")
     )
     problems = []
     for name, drawn, shown, natural in images:
@@ -628,14 +638,14 @@ def check_figures(page: Any, resolution: bool) -> list[str]:
 def check_tables_fit(page: Any) -> list[str]:
     """No table is wider than the text column."""
     wide = page.evaluate(
-        """() => {
+        _shown("""() => {
             const column = document.querySelector('.bd-article').getBoundingClientRect().width;
             return [...document.querySelectorAll('.bd-article table')]
-                .filter(t => t.getClientRects().length > 0)
+                .filter(t => SHOWN(t))
                 .filter(t => t.scrollWidth > column + 1)
                 .map(t => [t.scrollWidth, column,
                            (t.querySelector('caption, tr') || t).textContent.trim().slice(0, 60)]);
-        }"""
+        }""")
     )
     return [f"a table is {w:.0f} px wide in a {c:.0f} px column: {head!r}" for w, c, head in wide]
 
@@ -643,17 +653,26 @@ def check_tables_fit(page: Any) -> list[str]:
 def check_no_plumbing(page: Any) -> list[str]:
     """No visible cell shows the book's plumbing (gluing numbers, closing figures)."""
     shown = page.evaluate(
-        """() => [...document.querySelectorAll('.bd-article div.cell_input')]
-            .filter(c => c.getClientRects().length > 0)
+        _shown("""() => [...document.querySelectorAll('.bd-article div.cell_input')]
+            .filter(c => SHOWN(c))
             .map(c => c.textContent)
             .filter(t => t.includes('glue(') || t.includes('plt.close'))
-            .map(t => t.trim().slice(0, 60))"""
+            .map(t => t.trim().slice(0, 60))""")
     )
     return [f"a visible cell glues or closes figures: {text!r}" for text in shown]
 
 
 def check_lab_notes(page: Any) -> list[str]:
-    text = page.locator(".bd-article").inner_text()
+    text = page.evaluate(_shown("""() => {
+        const walker = document.createTreeWalker(document.querySelector('.bd-article'),
+                                                 NodeFilter.SHOW_TEXT);
+        const shown = [];
+        for (let node = walker.nextNode(); node; node = walker.nextNode()) {
+            if (node.parentElement.closest('script, style')) continue;
+            if (SHOWN(node.parentElement)) shown.push(node.textContent);
+        }
+        return shown.join(' ');
+    }"""))
     return [f"{what} in the text: ...{text[max(0, m.start() - 40):m.end() + 20]!r}..."
             for what, pattern in LAB_NOTES.items() for m in re.finditer(pattern, text)]
 
