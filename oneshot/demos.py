@@ -293,18 +293,21 @@ def play_episode(
     env: gym.Env, policy: Policy, seed: int, render: Container[int] = (),
     at_end: Callable[[np.ndarray, bool], object] | None = None,
 ) -> Iterator[tuple[np.ndarray, np.ndarray, float, np.ndarray | None]]:
-    """Yield (s_t, a_t, r_t, frame of s_t) for one episode from ``reset(seed=seed)``.
+    """Yield (s_t, a_t, r_t, frame of s_t) for one episode from a reset.
 
-    The episode ends when the environment terminates it (CartPole's pole
-    falls) or truncates it at the time limit T.  The frame is None unless t
-    is in ``render`` (the env must then be made with ``render_mode="rgb_array"``).
-    ``at_end``, if given, is then called with s_T and whether the episode was
-    terminated, while ``env`` is still in s_T (chapter 7 asks it why it ended).
+    The episode starts at ``reset(seed=seed)`` and ends when the
+    environment terminates it (CartPole's pole falls) or truncates it at
+    the time limit T.  The frame is None unless t is in ``render`` (the
+    env must then be made with ``render_mode="rgb_array"``).  ``at_end``,
+    if given, is then called with s_T and whether the episode was
+    terminated, while ``env`` is still in s_T (chapter 7 asks it why it
+    ended).
     """
     obs, _ = env.reset(seed=seed)
     done, t = False, 0
     while not done:
-        # gymnasium types render() for every mode; in rgb_array mode it is one frame
+        # gymnasium types render() for every mode; in rgb_array mode it
+        # is one frame
         frame = cast(np.ndarray, env.render()) if t in render else None
         action = np.asarray(policy(obs[None].astype(np.float32)))[0]
         next_obs, reward, terminated, truncated, _ = env.step(action)

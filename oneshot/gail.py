@@ -173,8 +173,9 @@ class Discriminator(nn.Module):
 
 
 def reward(logits: torch.Tensor, form: str) -> torch.Tensor:
-    """The agent's reward from D's logit l, D = sigmoid(l): 'gail' or 'logit' (module docstring).
+    """The agent's reward from D's logit l, D = sigmoid(l).
 
+    ``form`` is 'gail' or 'logit' (the module docstring):
     -log(1 - sigmoid(l)) = softplus(l), and log D - log(1 - D) = l.
     """
     if form == "gail":
@@ -231,14 +232,17 @@ class AdversarialReward:
         agent = self.discriminator.encode(
             torch.as_tensor(rollout.raw_observations).reshape(pairs, -1),
             rollout.actions.reshape(pairs, *rollout.actions.shape[2:]))
-        d_loss = update_discriminator(self.discriminator, self.optimizer, agent, self.expert,
-                                      self.config, self.rng)
+        d_loss = update_discriminator(self.discriminator, self.optimizer,
+                                      agent, self.expert, self.config,
+                                      self.rng)
         with torch.no_grad():
-            agent_logits, expert_logits = self.discriminator(agent), self.discriminator(self.expert)
-        rewards = reward(agent_logits, self.config.reward).reshape(rollout.rewards.shape)
-        return rewards, {"d_agent": torch.sigmoid(agent_logits).mean().item(),
-                         "d_expert": torch.sigmoid(expert_logits).mean().item(),
-                         "d_loss": d_loss}
+            agent_logits = self.discriminator(agent)
+            expert_logits = self.discriminator(self.expert)
+        rewards = reward(agent_logits, self.config.reward)
+        return rewards.reshape(rollout.rewards.shape), {
+            "d_agent": torch.sigmoid(agent_logits).mean().item(),
+            "d_expert": torch.sigmoid(expert_logits).mean().item(),
+            "d_loss": d_loss}
 
 
 # --- training --------------------------------------------------------------------

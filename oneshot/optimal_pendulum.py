@@ -72,20 +72,22 @@ def _cell(x: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def value_table(angles: int = 361, speeds: int = 321, torques: int = 41,
                 horizon: int = HORIZON - 1) -> ValueTable:
-    """V_horizon by ``horizon`` backups of eq. 2.9 on an angles x speeds x torques grid.
+    """V_horizon by ``horizon`` backups of eq. 2.9 on a grid.
 
-    The default, the optimal value of 199 steps to go, is what the first action of
-    an episode looks ahead to.  Every backup reads all grid states under every torque.
+    The grid is angles x speeds x torques.  The default, the optimal value
+    of 199 steps to go, is what the first action of an episode looks ahead
+    to.  Every backup reads all grid states under every torque.
     """
     angle_grid = np.linspace(-np.pi, np.pi, angles)
     speed_grid = np.linspace(-MAX_SPEED, MAX_SPEED, speeds)
     torque_grid = np.linspace(-MAX_TORQUE, MAX_TORQUE, torques)
-    theta, speed, torque = np.meshgrid(angle_grid, speed_grid, torque_grid, indexing="ij")
+    theta, speed, torque = np.meshgrid(angle_grid, speed_grid, torque_grid,
+                                       indexing="ij")
     next_theta, next_speed, reward = pendulum_step(theta, speed, torque)
     values = np.zeros((angles, speeds))
     # every backup reads V at the same points: locate them once
-    cells = ValueTable(angle_grid, speed_grid, torque_grid, values, 0).cells(next_theta,
-                                                                           next_speed)
+    grid = ValueTable(angle_grid, speed_grid, torque_grid, values, 0)
+    cells = grid.cells(next_theta, next_speed)
     for _ in range(horizon):
         values = (reward + interpolate(values, cells)).max(axis=-1)
     return ValueTable(angle_grid, speed_grid, torque_grid, values, horizon)

@@ -342,17 +342,19 @@ def collect_rollout(envs, obs: np.ndarray, actor: Actor, normalizer: Observation
 # --- advantages ------------------------------------------------------------------
 
 
-def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
-        terminated: torch.Tensor, ended: torch.Tensor, gamma: float, lam: float):
+def gae(rewards: torch.Tensor, values: torch.Tensor,
+        next_values: torch.Tensor, terminated: torch.Tensor,
+        ended: torch.Tensor, gamma: float, lam: float):
     """Generalised advantage estimation (Schulman et al. 2016), eq. 2.5.
 
     delta_t = r_t + gamma * (1 - terminated_t) * V(s_{t+1}) - V(s_t)
     A_t     = delta_t + gamma * lam * (1 - ended_t) * A_{t+1}
 
-    A truncated step keeps gamma * V(s_{t+1}), the bootstrap, but still cuts
-    the recursion, because A_{t+1} belongs to the next episode.  The last step
-    of the rollout bootstraps from V(s_T) and starts the recursion at 0.
-    Returns (advantages, value targets A_t + V(s_t)); all shaped (steps, envs).
+    A truncated step keeps gamma * V(s_{t+1}), the bootstrap, but still
+    cuts the recursion, because A_{t+1} belongs to the next episode.  The
+    last step of the rollout bootstraps from V(s_T) and starts the
+    recursion at 0.  Returns (advantages, value targets A_t + V(s_t)),
+    all shaped (steps, envs).
     """
     deltas = rewards + gamma * (1.0 - terminated) * next_values - values
     advantages = torch.zeros_like(rewards)
@@ -366,9 +368,11 @@ def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
 # --- the TRPO step -------------------------------------------------------------
 
 
-def surrogate(actor: Actor, obs, actions, advantages, old_log_probs) -> torch.Tensor:
+def surrogate(actor: Actor, obs, actions, advantages,
+              old_log_probs) -> torch.Tensor:
     """L(theta) = mean of pi_theta(a|s) / pi_old(a|s) * A  (eq. 2.2)."""
-    ratio = torch.exp(actor.log_prob(actor.distribution(obs), actions) - old_log_probs)
+    log_probs = actor.log_prob(actor.distribution(obs), actions)
+    ratio = torch.exp(log_probs - old_log_probs)
     return (ratio * advantages).mean()
 
 
@@ -381,28 +385,33 @@ def flat_grad(output: torch.Tensor, params: Sequence[torch.Tensor], **kwargs) ->
     return torch.cat([g.reshape(-1) for g in torch.autograd.grad(output, params, **kwargs)])
 
 
-def fisher_vector_product(actor: Actor, obs, old_params, old_log_std, damping: float):
-    """A function v -> (F + damping I) v, F the Hessian of the mean KL at theta_old.
+def fisher_vector_product(actor: Actor, obs, old_params, old_log_std,
+                          damping: float):
+    """A function v -> (F + damping I) v, F the mean KL's Hessian at theta_old.
 
     F v is the derivative of (grad KL) . v, a Hessian-vector product that
-    never forms F.  The gradient of the KL is built once with a graph, so each
-    product costs one backward pass.
+    never forms F.  The gradient of the KL is built once with a graph, so
+    each product costs one backward pass.
     """
     params = list(actor.parameters())
-    kl_grad = flat_grad(mean_kl(actor, obs, old_params, old_log_std), params, create_graph=True)
+    kl = mean_kl(actor, obs, old_params, old_log_std)
+    kl_grad = flat_grad(kl, params, create_graph=True)
 
     def product(vector: torch.Tensor) -> torch.Tensor:
-        return flat_grad(kl_grad @ vector, params, retain_graph=True) + damping * vector
+        hessian_vector = flat_grad(kl_grad @ vector, params, retain_graph=True)
+        return hessian_vector + damping * vector
 
     return product
 
 
-def conjugate_gradient(matvec, b: torch.Tensor, iterations: int, tolerance: float = 1e-10):
-    """Solve A x = b for a symmetric positive-definite A given only x -> A x (eq. 2.4's F s = g).
+def conjugate_gradient(matvec, b: torch.Tensor, iterations: int,
+                       tolerance: float = 1e-10):
+    """Solve A x = b, A symmetric positive-definite, given only x -> A x.
 
-    Each iteration moves along a direction A-conjugate to all earlier ones, so
-    in exact arithmetic n iterations solve an n-dimensional system; a few
-    already give a good natural-gradient direction.
+    Eq. 2.4's F s = g.  Each iteration moves along a direction A-conjugate
+    to all earlier ones, so in exact arithmetic n iterations solve an
+    n-dimensional system; a few already give a good natural-gradient
+    direction.
     """
     x = torch.zeros_like(b)
     residual = b.clone()
@@ -421,19 +430,20 @@ def conjugate_gradient(matvec, b: torch.Tensor, iterations: int, tolerance: floa
     return x
 
 
-def line_search(actor: Actor, step: torch.Tensor, surrogate_fn, kl_fn, max_kl: float,
-                steps: int, ratio: float) -> tuple[bool, int]:
-    """Try theta + ratio^k * step for k = 0, 1, ...; keep the first that is safe.
+def line_search(actor: Actor, step: torch.Tensor, surrogate_fn, kl_fn,
+                max_kl: float, steps: int, ratio: float) -> tuple[bool, int]:
+    """Try theta + ratio^k * step, k = 0, 1, ...; keep the first safe one.
 
-    Safe means: the mean KL is within max_kl and the surrogate improved.  If no
-    try is safe, the parameters are restored to theta_old.  Returns whether a
-    step was accepted and how many shrinks it took.
+    Safe means: the mean KL is within max_kl and the surrogate improved.
+    If no try is safe, the parameters are restored to theta_old.  Returns
+    whether a step was accepted and how many shrinks it took.
     """
     params = nn.utils.parameters_to_vector(actor.parameters())
     with torch.no_grad():
         before = surrogate_fn()
         for k in range(steps):
-            nn.utils.vector_to_parameters(params + ratio**k * step, actor.parameters())
+            nn.utils.vector_to_parameters(params + ratio**k * step,
+                                          actor.parameters())
             if kl_fn() <= max_kl and surrogate_fn() > before:
                 return True, k
         nn.utils.vector_to_parameters(params, actor.parameters())
@@ -441,19 +451,23 @@ def line_search(actor: Actor, step: torch.Tensor, surrogate_fn, kl_fn, max_kl: f
 
 
 def update_policy(actor: Actor, batch: dict, config: TRPOConfig) -> dict:
-    """One TRPO update: gradient, CG direction, maximal step, line search."""
-    obs, actions, advantages = batch["obs"], batch["actions"], batch["advantages"]
+    """One TRPO update: gradient, CG direction, longest step, line search."""
+    obs, actions = batch["obs"], batch["actions"]
+    advantages = batch["advantages"]
     with torch.no_grad():
         old_params = actor.distribution(obs)
     old_log_std = None if actor.discrete else actor.log_std.detach().clone()
     old_log_probs = batch["log_probs"]
 
     params = list(actor.parameters())
-    gradient = flat_grad(surrogate(actor, obs, actions, advantages, old_log_probs), params)
-    fvp = fisher_vector_product(actor, obs, old_params, old_log_std, config.damping)
+    objective = surrogate(actor, obs, actions, advantages, old_log_probs)
+    gradient = flat_grad(objective, params)
+    fvp = fisher_vector_product(actor, obs, old_params, old_log_std,
+                                config.damping)
     direction = conjugate_gradient(fvp, gradient, config.cg_iterations)
     curvature = direction @ fvp(direction)
-    full_step = torch.sqrt(2 * config.max_kl / (curvature + 1e-12)) * direction
+    scale = torch.sqrt(2 * config.max_kl / (curvature + 1e-12))
+    full_step = scale * direction
 
     accepted, shrinks = line_search(
         actor, full_step,

@@ -82,12 +82,13 @@ ORDERS = ("random", "sequential")
 def window_order(count: int, order: str, seed: int) -> Iterator[int]:
     """The window starts one training run reads, forever.
 
-    'random' is the paper's order (:func:`random_passes`, drawn from ``seed``);
-    'sequential' is the episode's own, k = 0, 1, 2, ... and around again,
-    chapter 3's counter-example.
+    'random' is the paper's order (:func:`random_passes`, drawn from
+    ``seed``); 'sequential' is the episode's own, k = 0, 1, 2, ... and
+    around again, chapter 3's counter-example.
     """
     if order == "sequential":
         return itertools.cycle(range(count))
     if order == "random":
         return random_passes(count, np.random.default_rng(seed))
-    raise OneshotError(f"window order must be one of {ORDERS}, got {order!r}")
+    raise OneshotError(
+        f"window order must be one of {ORDERS}, got {order!r}")

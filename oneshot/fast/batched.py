@@ -107,39 +107,44 @@ def forward(layers: list[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor
     return outputs
 
 
+Layers = list[tuple[torch.Tensor, torch.Tensor]]
+"""The networks' (weight, bias) pairs, layer by layer, each stacked over the networks."""
+
+
 # the weights' gradient is there exactly when it is asked for
 @overload
-def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
-             grad_output: torch.Tensor, weights: Literal[True] = True
-             ) -> tuple[torch.Tensor, torch.Tensor]: ...
+def backward(layers: Layers, outputs: list[torch.Tensor], grad_output: torch.Tensor,
+             weights: Literal[True] = True) -> tuple[torch.Tensor, torch.Tensor]: ...
 
 
 @overload
-def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
-             grad_output: torch.Tensor, weights: Literal[False]) -> tuple[None, torch.Tensor]: ...
+def backward(layers: Layers, outputs: list[torch.Tensor], grad_output: torch.Tensor,
+             weights: Literal[False]) -> tuple[None, torch.Tensor]: ...
 
 
-def backward(layers: list[tuple[torch.Tensor, torch.Tensor]], outputs: list[torch.Tensor],
+def backward(layers: Layers, outputs: list[torch.Tensor],
              grad_output: torch.Tensor, weights: bool = True
              ) -> tuple[torch.Tensor | None, torch.Tensor]:
-    """Back-propagation through :func:`forward`: the loss's gradients, given d loss / d output.
+    """Back-propagation through :func:`forward`, given d loss / d output.
 
-    For layer l, z = h W + b and h' = tanh(z): dW = h^T dz, db = sum of dz
-    over the batch, dh = dz W^T, and through tanh dz = dh' (1 - h'^2).
+    For layer l, z = h W + b and h' = tanh(z): dW = h^T dz, db = sum of
+    dz over the batch, dh = dz W^T, and through tanh dz = dh' (1 - h'^2).
     Returns the weights' gradient as one (K, P) tensor laid out like the
-    :class:`Stack` (or None when ``weights`` is false: G's step wants only
-    d loss / d input of D), and d loss / d input.
+    :class:`Stack` (or None when ``weights`` is false: G's step wants
+    only d loss / d input of D), and d loss / d input.
     """
     grads = []
     grad = grad_output
     for i in range(len(layers) - 1, -1, -1):
         weight, _ = layers[i]
         if weights:
-            grads.append(torch.cat([torch.bmm(outputs[i].transpose(1, 2), grad).flatten(1),
-                                    grad.sum(1)], dim=1))
+            weight_grad = torch.bmm(outputs[i].transpose(1, 2), grad)
+            grads.append(torch.cat([weight_grad.flatten(1), grad.sum(1)],
+                                   dim=1))
         grad = torch.bmm(grad, weight.transpose(1, 2))
         if i > 0:
-            grad = torch.ops.aten.tanh_backward(grad, outputs[i])  # grad (1 - h^2), fused
+            # grad (1 - h^2), fused
+            grad = torch.ops.aten.tanh_backward(grad, outputs[i])
     return (torch.cat(grads[::-1], dim=1) if weights else None), grad
 
 
