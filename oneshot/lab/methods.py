@@ -42,7 +42,10 @@ from oneshot.symmetry import augment, mirror
 
 IMITATORS = {"gan": (gan, fast_gan), "bc": (bc, fast_bc)}
 """The methods that learn G from the demonstration's windows: each one's module, with its
-``default_config``, and its fast trainer (``oneshot.fast``), whose ``train`` runs K seeds."""
+``default_config``, and its fast trainer (``oneshot.fast``), whose ``train`` runs K seeds.
+
+:meta hide-value:
+"""
 
 CHECKPOINT_LOADERS: dict[str, Callable[[Path, str], Policy]] = {
     "trpo": trpo.load_expert, "generator": generator.load_policy, "gail": gail.load_policy}
