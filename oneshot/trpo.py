@@ -387,7 +387,7 @@ def flat_grad(output: torch.Tensor, params: Sequence[torch.Tensor], **kwargs) ->
 
 def fisher_vector_product(actor: Actor, obs, old_params, old_log_std,
                           damping: float):
-    """A function v -> (F + damping I) v, F the mean KL's Hessian at theta_old.
+    """A function v -> (F + damping I) v, F the KL's Hessian at theta_old.
 
     F v is the derivative of (grad KL) . v, a Hessian-vector product that
     never forms F.  The gradient of the KL is built once with a graph, so
@@ -398,7 +398,8 @@ def fisher_vector_product(actor: Actor, obs, old_params, old_log_std,
     kl_grad = flat_grad(kl, params, create_graph=True)
 
     def product(vector: torch.Tensor) -> torch.Tensor:
-        hessian_vector = flat_grad(kl_grad @ vector, params, retain_graph=True)
+        hessian_vector = flat_grad(kl_grad @ vector, params,
+                                   retain_graph=True)
         return hessian_vector + damping * vector
 
     return product
@@ -431,7 +432,8 @@ def conjugate_gradient(matvec, b: torch.Tensor, iterations: int,
 
 
 def line_search(actor: Actor, step: torch.Tensor, surrogate_fn, kl_fn,
-                max_kl: float, steps: int, ratio: float) -> tuple[bool, int]:
+                max_kl: float, steps: int,
+                ratio: float) -> tuple[bool, int]:
     """Try theta + ratio^k * step, k = 0, 1, ...; keep the first safe one.
 
     Safe means: the mean KL is within max_kl and the surrogate improved.
@@ -451,7 +453,7 @@ def line_search(actor: Actor, step: torch.Tensor, surrogate_fn, kl_fn,
 
 
 def update_policy(actor: Actor, batch: dict, config: TRPOConfig) -> dict:
-    """One TRPO update: gradient, CG direction, longest step, line search."""
+    """One TRPO update: gradient, CG direction, longest step, search."""
     obs, actions = batch["obs"], batch["actions"]
     advantages = batch["advantages"]
     with torch.no_grad():

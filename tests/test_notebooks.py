@@ -8,7 +8,10 @@ progress bar would reach every reader), and every chapter must be in the
 table of contents.
 """
 
+import ast
 import json
+import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -48,3 +51,55 @@ def test_the_committed_notebook_was_run_to_the_end_without_errors_or_stderr(note
             assert output["output_type"] != "error", f"{notebook.name} cell {index}: an error"
             stderr = output.get("name") == "stderr"
             assert not stderr, f"{notebook.name} cell {index}: stderr {''.join(output['text'])!r}"
+
+
+# --- what a reader sees fits the text column -------------------------------------
+
+COLUMN_CHARACTERS = 76
+"""Characters of code the text column holds at 1280 px (684 px of 14 px monospace, less the
+block's padding); tests/test_site.py measures the blocks themselves in the browser."""
+HIDDEN = {"remove-cell", "remove-input", "hide-input", "hide-cell"}
+PAGES = [*NOTEBOOKS, *sorted((ROOT / "book").glob("*.md"))]
+
+
+def _listings(page: Path) -> Iterator[tuple[str, list[str]]]:
+    """Each ``literalinclude`` of a page, with the source lines it shows."""
+    text = page.read_text()
+    if page.suffix == ".ipynb":
+        text = "\n".join("".join(cell["source"]) for cell in json.loads(text)["cells"]
+                         if cell["cell_type"] == "markdown")
+    for match in re.finditer(r"```\{literalinclude\} (\S+)\n((?::[^\n]*\n)*)", text):
+        options = dict(re.findall(r":([\w-]+): ?(.*)", match.group(2)))
+        source = (page.parent / match.group(1)).resolve()
+        lines = source.read_text().splitlines()
+        if "pyobject" in options:
+            node: ast.AST = ast.parse(source.read_text())
+            for part in options["pyobject"].split("."):
+                # Sphinx shows the first definition of the name
+                node = next(n for n in ast.iter_child_nodes(node)
+                            if getattr(n, "name", None) == part)
+            assert isinstance(node, ast.FunctionDef | ast.ClassDef | ast.AsyncFunctionDef)
+            lines = lines[node.lineno - 1 - len(node.decorator_list):node.end_lineno]
+        if "start-at" in options:
+            lines = lines[next(i for i, line in enumerate(lines)
+                               if options["start-at"] in line):]
+        if "end-before" in options:
+            lines = lines[:next(i for i, line in enumerate(lines)
+                                if options["end-before"] in line)]
+        yield f"{match.group(1)} {options.get('pyobject', options.get('start-at'))}", lines
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_listing_of_the_package_fits_the_column(page):
+    wide = [f"{name}: {line.strip()[:50]}" for name, lines in _listings(page)
+            for line in lines if len(line) > COLUMN_CHARACTERS]
+    assert not wide, f"{page.name}: {len(wide)} listed lines are too wide:\n" + "\n".join(wide)
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=lambda p: p.name)
+def test_every_visible_code_line_fits_the_column(notebook):
+    wide = [line for cell in json.loads(notebook.read_text())["cells"]
+            if cell["cell_type"] == "code" and not HIDDEN & set(cell["metadata"].get("tags", []))
+            for line in "".join(cell["source"]).splitlines() if len(line) > COLUMN_CHARACTERS]
+    assert not wide, f"{notebook.name}: {len(wide)} visible lines are too wide:\n" + "\n".join(
+        line.strip()[:60] for line in wide)

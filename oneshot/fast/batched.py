@@ -113,13 +113,17 @@ Layers = list[tuple[torch.Tensor, torch.Tensor]]
 
 # the weights' gradient is there exactly when it is asked for
 @overload
-def backward(layers: Layers, outputs: list[torch.Tensor], grad_output: torch.Tensor,
-             weights: Literal[True] = True) -> tuple[torch.Tensor, torch.Tensor]: ...
+def backward(
+    layers: Layers, outputs: list[torch.Tensor], grad_output: torch.Tensor,
+    weights: Literal[True] = True,
+) -> tuple[torch.Tensor, torch.Tensor]: ...
 
 
 @overload
-def backward(layers: Layers, outputs: list[torch.Tensor], grad_output: torch.Tensor,
-             weights: Literal[False]) -> tuple[None, torch.Tensor]: ...
+def backward(
+    layers: Layers, outputs: list[torch.Tensor], grad_output: torch.Tensor,
+    weights: Literal[False],
+) -> tuple[None, torch.Tensor]: ...
 
 
 def backward(layers: Layers, outputs: list[torch.Tensor],
