@@ -192,27 +192,34 @@ def initial_networks(config: GANConfig, data: DemoTensors, seed: int
     return generator, discriminator
 
 
-def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANResult:
-    """The paper's GAN for one seed, written plainly: chapter 4's listing, eqs. 4.1, 4.3 and 4.6.
+def train_plain(config: GANConfig, demos: Demonstrations,
+                seed: int = 0) -> GANResult:
+    """The paper's GAN for one seed, written plainly: eqs. 4.1, 4.3, 4.6.
 
-    :func:`oneshot.fast.gan.train` is the same algorithm for several seeds at once.
+    Chapter 4's listing.  :func:`oneshot.fast.gan.train` is the same
+    algorithm for several seeds at once.
     """
     check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)
     seed_everything(seed)
-    data = prepare(demos)  # standardised states, and the expert's actions as D sees them
+    # standardised states, and the expert's actions as D sees them
+    data = prepare(demos)
     G, D = initial_networks(config, data, seed)
     g_optimizer = torch.optim.Adam(G.parameters(), lr=config.learning_rate)
     d_optimizer = torch.optim.Adam(D.parameters(), lr=config.learning_rate)
-    batches = WindowBatches(config, demos, seed)  # windows tau_k, a fresh random order each pass
-    noise = torch.Generator().manual_seed(seed)  # Gumbel noise, for a discrete action
+    # windows tau_k, a fresh random order each pass
+    batches = WindowBatches(config, demos, seed)
+    noise = torch.Generator().manual_seed(seed)  # Gumbel noise (Discrete)
     curves, samples, start = Curves(config), 0, time.perf_counter()
     while samples < config.samples:
-        t = batches.next(config.samples - samples)  # timesteps of this update's windows
+        # timesteps of this update's windows
+        t = batches.next(config.samples - samples)
         s, a_expert = data.states[t], data.expert_actions[t]
-        a_generated = generated_actions(G(s), spaces, config.discrete_input, noise)
+        a_generated = generated_actions(G(s), spaces, config.discrete_input,
+                                        noise)
 
-        # D's step: descend eq. 4.3, i.e. ascend L of eq. 4.1: the expert's pairs to 1, G's to 0
+        # D's step: descend eq. 4.3, i.e. ascend L of eq. 4.1: the
+        # expert's pairs to 1, G's to 0
         expert_logits = D(torch.cat([s, a_expert], -1))
         generated_logits = D(torch.cat([s, a_generated.detach()], -1))
         d_loss = discriminator_loss(expert_logits, generated_logits)
@@ -220,18 +227,22 @@ def train_plain(config: GANConfig, demos: Demonstrations, seed: int = 0) -> GANR
         d_loss.backward()
         d_optimizer.step()
 
-        # G's step, through the updated D: descend eq. 4.6, non-saturating (or saturating)
-        g_loss = generator_loss(D(torch.cat([s, a_generated], -1)), config.generator_loss)
+        # G's step, through the updated D: descend eq. 4.6, non-saturating
+        # (or saturating)
+        g_logits = D(torch.cat([s, a_generated], -1))
+        g_loss = generator_loss(g_logits, config.generator_loss)
         g_optimizer.zero_grad()
-        g_loss.backward()  # D's weights get gradients too; its next step zeroes them
+        # D's weights get gradients too; its next step zeroes them
+        g_loss.backward()
         g_optimizer.step()
 
         samples += len(t)
         curves.add(samples, d_loss=d_loss, g_loss=g_loss,
                    d_expert=torch.sigmoid(expert_logits).mean(),
                    d_generated=torch.sigmoid(generated_logits).mean())
-    return GANResult(config, [seed], [G.state_dict()], [D.state_dict()], data, curves.records,
-                     samples=samples, seconds=time.perf_counter() - start)
+    return GANResult(config, [seed], [G.state_dict()], [D.state_dict()],
+                     data, curves.records, samples=samples,
+                     seconds=time.perf_counter() - start)
 
 
 def discriminator_output(weights: dict[str, torch.Tensor], data: DemoTensors, env_id: str,
