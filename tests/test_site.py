@@ -639,7 +639,10 @@ def check_tables_fit(page: Any) -> list[str]:
     """No table is wider than the text column."""
     wide = page.evaluate(
         _shown("""() => {
-            const column = document.querySelector('.bd-article').getBoundingClientRect().width;
+            const article = document.querySelector('.bd-article');
+            const style = getComputedStyle(article);
+            const column = article.clientWidth - parseFloat(style.paddingLeft)
+                - parseFloat(style.paddingRight);
             return [...document.querySelectorAll('.bd-article table')]
                 .filter(t => SHOWN(t))
                 .filter(t => t.scrollWidth > column + 1)
