@@ -30,6 +30,14 @@ def number(name: str, value: object) -> None:
     glue(name, value, display=False)
 
 
+def html(name: str, markup: str) -> None:
+    """Glue HTML (an animation's, say) under ``name`` for the text's ``{glue:figure}``."""
+    from IPython.display import HTML
+    from myst_nb import glue
+
+    glue(name, HTML(markup), display=False)
+
+
 def table(name: str, markdown: str) -> None:
     """Glue a Markdown table under ``name`` for the text's ``{glue:md}``."""
     from IPython.display import Markdown

@@ -1,9 +1,9 @@
 """The book's one figure style: a figure is drawn at the width the page shows it.
 
-The site's text column is 684 CSS pixels wide on a 1280-pixel screen.  A
-figure is drawn at 100 dots per inch, so an inch of figure is 100 CSS pixels
-of page, and at most :data:`COLUMN` inches wide, so the page never scales it
-down: a point of type is then 100/72 CSS pixels, and the smallest type the
+The site's text column shows a figure 672 CSS pixels wide on a 1280-pixel
+screen.  A figure is drawn at 100 dots per inch, so an inch of figure is 100
+CSS pixels of page, and at most :data:`COLUMN` inches wide, so the page never
+scales it down: a point of type is then 100/72 CSS pixels, and the smallest type the
 style sets, :data:`SMALLEST_PT`, is 11 pixels tall.  The PNG is saved at
 twice that resolution, with its CSS size in the output's metadata (the
 inline backend's "retina" format), so it stays sharp on a high-density
@@ -17,8 +17,9 @@ from matplotlib import pyplot as plt
 from matplotlib.figure import Figure, SubFigure
 from matplotlib.text import Text
 
-COLUMN_PX = 684
-"""The text column's width in CSS pixels at 1280 px (sphinx-book-theme's default layout)."""
+COLUMN_PX = 672
+"""The width in CSS pixels a figure is shown at in the text column at 1280 px: the column is
+684 px (sphinx-book-theme's default layout), a glued figure's box 672."""
 DPI = 100
 """Dots per inch a figure is drawn at: one inch is this many CSS pixels on the page."""
 COLUMN = COLUMN_PX / DPI
@@ -31,6 +32,8 @@ SMALLEST_PT = 8.0
 RC: dict[str, Any] = {
     "figure.dpi": DPI,
     "savefig.dpi": DPI * RETINA,
+    # the inline backend crops a figure to what it draws ("tight"); a pad would add 20 px
+    "savefig.pad_inches": 0.0,
     "figure.figsize": (COLUMN, 3.2),
     "font.size": 9.0,
     "axes.titlesize": 10.0,
