@@ -1,0 +1,220 @@
+"""The figures and tables of chapters 1 and 2: the MDP's spaces, the expert and its demonstrations.
+
+Each function draws or formats what the package computed or read; none
+trains or evaluates anything itself.  Figures are at most the text column
+wide (:data:`~oneshot.pictures.style.COLUMN`).
+"""
+
+import io
+import re
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from gymnasium import spaces
+from matplotlib.figure import Figure
+
+from oneshot import trpo
+from oneshot.demos import Demonstration
+from oneshot.envs import env_spaces, make_env
+from oneshot.evaluate import Evaluation
+from oneshot.pictures.style import COLUMN, width
+from oneshot.pictures.widgets import figure_png
+
+if TYPE_CHECKING:
+    from IPython.display import Image
+
+
+def _row(*cells: object) -> str:
+    return "| " + " | ".join(str(cell) for cell in cells) + " |"
+
+
+def _bound(x: float) -> str:
+    return {np.inf: r"\infty", -np.inf: r"-\infty"}.get(float(x), f"{x:.4g}")
+
+
+def interval(low: float, high: float) -> str:
+    """The interval ``[low, high]`` in TeX, open at an end that gymnasium declares infinite."""
+    left = "(" if np.isinf(low) else "["
+    right = ")" if np.isinf(high) else "]"
+    return f"${left}{_bound(low)}, {_bound(high)}{right}$"
+
+
+def spaces_table(
+    state_names: Mapping[str, Sequence[str]],
+    action_names: Mapping[str, tuple[str, Sequence[str] | None]],
+) -> str:
+    """Chapter 1's table of eq. (1.1)'s parts, one block of rows per environment, as Markdown.
+
+    ``state_names[env_id]`` names the observation's components;
+    ``action_names[env_id]`` is the action's name and, for a ``Discrete`` space,
+    the meaning of each action (``None`` for a ``Box``).  The ranges, dtypes
+    and horizon are read from gymnasium.
+    """
+    rows = [_row("", "part of $\\mathcal{M}$", "", "values", "dtype"), _row(*["---"] * 5)]
+    for env_id, names in state_names.items():
+        env = make_env(env_id)
+        space = env.observation_space
+        assert isinstance(space, spaces.Box)  # env_spaces refuses any other
+        for i, name in enumerate(names):
+            part = f"$S$: `Box` of {space.shape[0]}" if i == 0 else ""
+            rows.append(_row(env_id if i == 0 else "", part, name,
+                             interval(space.low[i], space.high[i]), space.dtype))
+        action_space = env.action_space
+        name, meanings = action_names[env_id]
+        if isinstance(action_space, spaces.Discrete):  # actions start, ..., start + n - 1
+            values = ", ".join(f"{a} ({meaning})" for a, meaning
+                               in enumerate(meanings or [], int(action_space.start)))
+            part = f"$A$: `Discrete({action_space.n})`"
+        else:
+            assert isinstance(action_space, spaces.Box)  # env_spaces refuses any other
+            values = interval(action_space.low[0], action_space.high[0])
+            part = f"$A$: `Box` of {action_space.shape[0]}"
+        rows.append(_row("", part, name, values, action_space.dtype))
+        horizon = env_spaces(env_id).max_episode_steps
+        rows.append(_row("", "$T$", "", f"{horizon} steps", ""))
+        env.close()
+    return "\n".join(rows)
+
+
+def conjugate_gradient_figure(a: torch.Tensor, b: torch.Tensor, steepest_steps: int = 12,
+                              cg_steps: int = 2) -> Figure:
+    """Chapter 2's Fig. 2.1: steepest descent and conjugate gradient on ``0.5 x'Ax - b'x``.
+
+    ``a`` is a 2 x 2 symmetric positive-definite matrix (float64).  Conjugate
+    gradient is :func:`~oneshot.trpo.conjugate_gradient`, given only the
+    products ``A v``; steepest descent takes exact line-search steps along the
+    residual.  Both start at 0.
+    """
+    zero = torch.zeros(2, dtype=a.dtype)
+    cg_path = [zero] + [trpo.conjugate_gradient(lambda v: a @ v, b, iterations=k)
+                        for k in range(1, cg_steps + 1)]
+    steepest = [zero]
+    for _ in range(steepest_steps):
+        residual = b - a @ steepest[-1]
+        length = (residual @ residual) / (residual @ a @ residual)
+        steepest.append(steepest[-1] + length * residual)
+    path = np.array(steepest + cg_path)
+    # the contours span both paths and the solution, with a margin around them
+    exact = torch.linalg.solve(a, b).numpy()
+    low = np.minimum(path.min(0), exact) - 0.6
+    high = np.maximum(path.max(0), exact) + 0.6
+    x, y = np.meshgrid(np.linspace(low[0], high[0], 200), np.linspace(low[1], high[1], 200))
+    points = np.stack([x, y], -1)
+    z = 0.5 * np.einsum("...i,ij,...j", points, a.numpy(), points) - points @ b.numpy()
+    fig, ax = plt.subplots(figsize=(width(0.7), 4.2), layout="constrained")
+    ax.contour(x, y, z, levels=20, cmap="Greys", linewidths=0.7)
+    ax.plot(*np.array(steepest).T, "o-", color="tab:orange", ms=3,
+            label=f"steepest descent, {steepest_steps} steps")
+    ax.plot(*np.array(cg_path).T, "o-", color="tab:blue", lw=2,
+            label=f"conjugate gradient, {cg_steps} steps")
+    ax.plot(*exact, "k*", ms=14, label="exact solution $A^{-1}b$")
+    ax.set_xlabel("$x_1$")
+    ax.set_ylabel("$x_2$")
+    ax.legend(loc="lower left")
+    return fig
+
+
+_SEARCHED = ("gamma", "total_steps", "num_envs")
+"""The settings chapter 2's Pendulum search varied, in the order of its table's columns."""
+
+
+def search_table(search: dict) -> str:
+    """Chapter 2's Table 2.3: each run of the Pendulum search named by its settings, as Markdown.
+
+    ``search`` is ``book/results/experts/Pendulum-v1-search.json``: its
+    ``base`` names the settings every run starts from, and a run's
+    ``overrides`` what it changed.  The best validation return is bold.
+    """
+    base = {name: float(value.replace(",", "")) for name, value in
+            re.findall(r"\b(" + "|".join(_SEARCHED) + r") ([\d.,]*\d)", search["base"])}
+    if set(base) != set(_SEARCHED):
+        raise ValueError(f"the search's base does not name {_SEARCHED}: {search['base']!r}")
+    best = max(run["val_mean"] for run in search["runs"])
+    rows = [_row("$\\gamma$", "environment steps", "environments", "validation return"),
+            _row(*["---"] * 4)]
+    for run in search["runs"]:
+        settings = {**base, **run["overrides"]}
+        score = f"{run['val_mean']:.1f}"
+        rows.append(_row(f"{settings['gamma']:g}", f"{settings['total_steps']:,.0f}",
+                         f"{settings['num_envs']:.0f}",
+                         f"**{score}**" if run["val_mean"] == best else score))
+    return "\n".join(rows)
+
+
+def shown_command(command: str) -> str:
+    """A recorded command as a reader can run it: an absolute ``--out`` folder left out.
+
+    An absolute folder is where the machine that made a result wrote it,
+    not a place in the reader's copy of the book.
+    """
+    return re.sub(r"\s--out\s+/\S+", "", command)
+
+
+def demonstrations_figure(demos: Mapping[str, Demonstration],
+                          labels: Mapping[str, Sequence[str]],
+                          action_labels: Mapping[str, str]) -> Figure:
+    """Chapter 2's figure of the shipped demonstrations: states on top, actions below.
+
+    One column per environment, in the order of ``demos``.
+    """
+    fig, axes = plt.subplots(2, len(demos), figsize=(COLUMN, 4.6), sharex="col",
+                             squeeze=False, layout="constrained")
+    for column, (env_id, demo) in zip(axes.T, demos.items(), strict=True):
+        for i, label in enumerate(labels[env_id]):
+            column[0].plot(demo.observations[:, i], label=label, lw=1.2)
+        column[0].legend(ncol=2)
+        column[0].set_title(f"{env_id}: the states")
+        actions = np.reshape(demo.actions, (len(demo), -1))[:, 0]
+        column[1].step(np.arange(len(demo)), actions, where="post", color="tab:red", lw=1)
+        column[1].set_xlabel("timestep $t$")
+        column[1].set_ylabel(action_labels[env_id])
+    return fig
+
+
+def start_angle_figure(angles: np.ndarray, evaluations: Mapping[str, Evaluation],
+                       colours: Mapping[str, str], reference: float,
+                       reference_label: str) -> Figure:
+    """Every test episode's return against its start angle from upright, one colour a policy.
+
+    Chapter 2's comparison of the dynamic-programming planner and the expert;
+    ``reference`` (the paper's mean) is dashed.
+    """
+    fig, ax = plt.subplots(figsize=(COLUMN, 3.0), layout="constrained")
+    for name, evaluation in evaluations.items():
+        ax.scatter(angles, evaluation.returns, s=12, color=colours[name], alpha=0.7,
+                   label=f"{name}: {evaluation.mean:.1f}")
+    ax.axhline(reference, color="black", ls="--", lw=1, label=reference_label)
+    ax.set_xlabel("start angle from upright (degrees)")
+    ax.set_ylabel("episode return")
+    ax.legend(loc="lower left")
+    return fig
+
+
+def stacked(figures: Sequence[Figure]) -> "Image":
+    """Figures of one width as one retina picture, one above the other, each closed.
+
+    One picture, so that one caption and one figure number cover all of them
+    (chapter 2's expert from three start states).  Its metadata gives the CSS
+    size, half its pixels, as the style's figures have.
+    """
+    from IPython.display import Image
+    from PIL import Image as PILImage
+
+    pictures = []
+    for fig in figures:
+        pictures.append(PILImage.open(io.BytesIO(figure_png(fig))).convert("RGB"))
+        plt.close(fig)
+    if len({picture.width for picture in pictures}) != 1:
+        raise ValueError("the figures to stack must be of one width")
+    picture = PILImage.new("RGB", (pictures[0].width, sum(p.height for p in pictures)),
+                           "white")
+    top = 0
+    for part in pictures:
+        picture.paste(part, (0, top))
+        top += part.height
+    png = io.BytesIO()
+    picture.save(png, format="png")
+    return Image(png.getvalue(), retina=True)
