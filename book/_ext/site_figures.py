@@ -36,8 +36,11 @@ def filmstrip_png(notebook: Path = CHAPTER) -> bytes:
         raise SystemExit(f"expected one cell calling {FILMSTRIP_CALL!r} in {notebook}, "
                          f"found {len(matches)}")
     for output in matches[0]["outputs"]:
-        if "image/png" in output.get("data", {}):
-            return base64.b64decode(output["data"]["image/png"])
+        # the figure is glued (oneshot.pictures.page) and not displayed, so myst-nb's
+        # prefix names its PNG
+        for key in ("image/png", "application/papermill.record/image/png"):
+            if key in output.get("data", {}):
+                return base64.b64decode(output["data"][key])
     raise SystemExit(f"the filmstrip cell of {notebook} has no PNG output: execute the notebook")
 
 
