@@ -9,6 +9,7 @@ import pytest
 import torch
 from PIL import Image
 
+from oneshot import trpo
 from oneshot.evaluate import Evaluation
 from oneshot.pictures import experts, style
 
@@ -129,3 +130,19 @@ def test_stacked_figures_are_one_retina_picture_of_their_css_size():
 def test_only_figures_of_one_width_stack():
     with pytest.raises(ValueError, match="one width"):
         experts.stacked([plt.figure(figsize=(3, 1)), plt.figure(figsize=(4, 1))])
+
+
+def test_the_settings_table_has_a_column_per_environment():
+    configs = {env_id: trpo.default_config(env_id) for env_id in ("CartPole-v1", "Pendulum-v1")}
+    rows = experts.settings_table(configs, ["total_steps", "gamma", "hidden"]).splitlines()
+    assert rows[0] == "| setting | CartPole-v1 | Pendulum-v1 |"
+    cartpole, pendulum = configs.values()
+    assert rows[2] == f"| `total_steps` | {cartpole.total_steps:,} | {pendulum.total_steps:,} |"
+    assert rows[3] == f"| `gamma` | {cartpole.gamma} | {pendulum.gamma} |"
+    assert rows[4] == f"| `hidden` | {cartpole.hidden} | {pendulum.hidden} |"
+
+
+def test_the_pendulum_angle_is_zero_upright_and_180_hanging_down():
+    observations = np.array([[1.0, 0.0, 0.3], [-1.0, 1e-9, 0.0], [0.0, -1.0, 2.0]])
+    assert np.allclose(experts.pendulum_degrees(observations), [0.0, 180.0, -90.0])
+    assert experts.pendulum_degrees(observations[2]) == pytest.approx(-90.0)

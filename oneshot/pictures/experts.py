@@ -218,3 +218,26 @@ def stacked(figures: Sequence[Figure]) -> "Image":
     png = io.BytesIO()
     picture.save(png, format="png")
     return Image(png.getvalue(), retina=True)
+
+
+def settings_table(configs: Mapping[str, trpo.TRPOConfig], names: Sequence[str]) -> str:
+    """Chapter 2's Table 2.2: the settings ``names`` of each environment's config, as Markdown.
+
+    One column per environment, in the order of ``configs``; integers get
+    thousands separators.
+    """
+    rows = [_row("setting", *configs), _row(*["---"] * (len(configs) + 1))]
+    for name in names:
+        values = [getattr(config, name) for config in configs.values()]
+        rows.append(_row(f"`{name}`", *(f"{value:,}" if isinstance(value, int) else value
+                                        for value in values)))
+    return "\n".join(rows)
+
+
+def pendulum_degrees(observations: np.ndarray) -> np.ndarray:
+    """The signed angle from upright, in degrees, of Pendulum observations (cos, sin, speed).
+
+    One observation or an array of them; 0 is upright, ±180 hanging down.
+    """
+    observations = np.asarray(observations)
+    return np.degrees(np.arctan2(observations[..., 1], observations[..., 0]))
