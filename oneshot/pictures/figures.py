@@ -46,11 +46,10 @@ def plot_window(demo: Demonstration, m: int, k: int, state_labels: Sequence[str]
     action_ax.step(steps, actions, where="post", color="tab:red", lw=1.2)
     for ax in (states_ax, action_ax):
         ax.axvspan(k - 0.5, k + m - 0.5, color="gold", alpha=0.35, lw=0)
-        ax.tick_params(labelsize=9)
     states_ax.legend(loc="upper right", ncol=len(state_labels), framealpha=0.9)
     states_ax.set_ylabel("state")
     states_ax.set_title(f"window $\\tau_{{{k}}}$, m = {m}: pairs t = {k} to {k + m - 1}, "
-                        f"one of T − m + 1 = {count}", fontsize=10)
+                        f"one of T − m + 1 = {count}")
     action_ax.set_ylabel(action_label)
     action_ax.set_xlabel("timestep t")
     return fig
