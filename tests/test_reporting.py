@@ -16,7 +16,9 @@ from oneshot.lab.reporting import (
     listing,
     markdown_name,
     markdown_table,
+    table1_against_paper,
     table1_markdown,
+    table2_against_paper,
     write_tables,
 )
 
@@ -128,3 +130,35 @@ def test_the_table_files_of_a_run_hold_its_results(tmp_path):
     timing = pendulum["timing"]["gan"]
     assert rows[2][:5] == ["Pendulum-v1", "gan", f"{timing['minutes_mean']:.2f}",
                            f"{timing['minutes_std']:.2f}", str(len(timing["runs"]))]
+
+
+def test_table1_against_the_paper_leaves_blank_what_the_paper_or_one_policy_lacks():
+    one, five = return_statistics([[1.0, 3.0]]), return_statistics([[1.0, 2.0], [3.0, 6.0]])
+    entry = {"methods": {"trpo": one, "gan": five, "bc": five}, "optimal": one}
+    labels = {"trpo": "expert", "gan": "GAN", "bc": "BC", "optimal": "reference"}
+    table = table1_against_paper(entry, ["trpo", "gan", "bc"], labels,
+                                 {"trpo": (4.0, None), "gan": (2.0, 0.5)},
+                                 others={"random policy": one})
+    rows, alignments = rendered(table)
+    assert [cells[0] for cells in rows] == ["method", "expert", "GAN", "BC", "reference",
+                                            "random policy"]
+    low, high = five["ci95"]
+    assert rows[2] == ["GAN", "2.00 ± 0.50", f"3.00 ± {five['std_episodes']:.2f}",
+                       f"{five['std_seeds']:.2f}", f"[{low:.1f}, {high:.1f}]", "1.50"]
+    # the paper gives the expert no spread; one policy has no spread over seeds
+    assert rows[1][1] == "4.00" and rows[1][3] == "" and rows[1][5] == "0.50"
+    for cells in rows[3:]:  # rows the paper does not report
+        assert cells[1] == "" and cells[5] == "", cells
+    assert rows[4][3] == rows[5][3] == ""
+    assert alignments == ["left"] + ["right"] * 5
+
+
+def test_table2_against_the_paper_compares_minutes_and_names_the_rate():
+    runs = [{"iterations_per_second": 1000.0}, {"iterations_per_second": 3000.0}]
+    results = {"environments": {"Pendulum-v1": {"timing": {
+        "gan": {"minutes_mean": 5.0, "minutes_std": 0.25, "runs": runs}}}}}
+    rows, _ = rendered(table2_against_paper(results, {"gan": "GAN"},
+                                            {"Pendulum-v1": {"gan": (20.0, 2.0)}}))
+    assert rows == [["environment", "method", "paper (min)", "reproduction (min)",
+                     "iterations per s", "ratio"],
+                    ["Pendulum-v1", "GAN", "20.00 ± 2.00", "5.00 ± 0.25", "2,000", "0.250"]]

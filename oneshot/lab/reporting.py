@@ -153,6 +153,65 @@ def table1_markdown(results: dict, labels: Mapping[str, str]) -> str:
     return markdown_table(header, rows, precision=[0, 0, 2, 2, 1, 0])
 
 
+Published = tuple[float, float | None]
+"""A number a paper prints, its mean and the spread beside it (None where it gives none);
+``oneshot.paper.Score`` is one."""
+
+
+def table1_against_paper(entry: dict, methods: Sequence[str], labels: Mapping[str, str],
+                         published: Mapping[str, Published],
+                         others: Mapping[str, dict] | None = None) -> str:
+    """One environment's rows of Table 1 beside the paper's numbers, as a bare Markdown table.
+
+    ``entry`` is the environment's part of a reproduction's results; its
+    ``methods`` are shown in that order, named by ``labels``, then its
+    reference where there is one, then ``others``: rows that are no method of
+    the run (a random policy), each a :func:`oneshot.evaluate.return_statistics`
+    record under the name the table shows.  ``published`` holds the paper's
+    number for the rows it reports; the others leave the paper's column and
+    the ratio (reproduction over paper) empty.  A row of one policy (the
+    expert, the reference, a random policy) has no spread over seeds.
+    """
+    header = ["method", "paper", "reproduction", "std over seeds", "95% interval",
+              "ratio"]
+    named = [(labels[method], entry["methods"][method], published.get(method))
+             for method in methods]
+    named += [(labels[name], row, None) for name, row in table1_rows(entry)
+              if name not in entry["methods"]]
+    named += [(name, row, None) for name, row in (others or {}).items()]
+    rows: list[list[Cell]] = []
+    for label, row, paper in named:
+        shown: Cell = None
+        if paper is not None:
+            shown = paper[0] if paper[1] is None else PlusMinus(*paper)
+        rows.append([label, shown, PlusMinus(row["mean"], row["std_episodes"]),
+                     row["std_seeds"] if len(row["returns"]) > 1 else None,
+                     Interval(*row["ci95"]),
+                     None if paper is None else row["mean"] / paper[0]])
+    return markdown_table(header, rows, precision=[0, 2, 2, 2, 1, 2], align="lrrrrr")
+
+
+def table2_against_paper(results: dict, labels: Mapping[str, str],
+                         published: Mapping[str, Mapping[str, Published]]) -> str:
+    """Table 2 of a reproduction's results beside the paper's, as a bare Markdown table.
+
+    Per environment and timed method: the paper's minutes (``published``, by
+    environment and method, as ``oneshot.paper.TABLE2``), the reproduction's,
+    both mean ± std over the timed runs, the iterations per second those runs
+    ran at, and the ratio of the two means (reproduction over paper).
+    """
+    header = ["environment", "method", "paper (min)", "reproduction (min)",
+              "iterations per s", "ratio"]
+    rows = [[env_id, labels[method], PlusMinus(*published[env_id][method]),
+             PlusMinus(timing["minutes_mean"], timing["minutes_std"]),
+             float(np.mean([run["iterations_per_second"] for run in timing["runs"]])),
+             timing["minutes_mean"] / published[env_id][method][0]]
+            for env_id, entry in results["environments"].items()
+            for method, timing in entry["timing"].items()]
+    return markdown_table(header, rows, precision=[0, 0, 2, 2, 0, 3], align="llrrrr",
+                          thousands=True)
+
+
 def write_tables(out: Path, results: dict, labels: Mapping[str, str]) -> None:
     """Tables 1 and 2 of a reproduction's results as CSV and Markdown files in ``out``.
 
