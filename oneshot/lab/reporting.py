@@ -158,6 +158,11 @@ Published = tuple[float, float | None]
 ``oneshot.paper.Score`` is one."""
 
 
+def _published(number: Published) -> Cell:
+    mean, spread = number
+    return mean if spread is None else PlusMinus(mean, spread)
+
+
 def table1_against_paper(entry: dict, methods: Sequence[str], labels: Mapping[str, str],
                          published: Mapping[str, Published],
                          others: Mapping[str, dict] | None = None) -> str:
@@ -181,10 +186,8 @@ def table1_against_paper(entry: dict, methods: Sequence[str], labels: Mapping[st
     named += [(name, row, None) for name, row in (others or {}).items()]
     rows: list[list[Cell]] = []
     for label, row, paper in named:
-        shown: Cell = None
-        if paper is not None:
-            shown = paper[0] if paper[1] is None else PlusMinus(*paper)
-        rows.append([label, shown, PlusMinus(row["mean"], row["std_episodes"]),
+        rows.append([label, None if paper is None else _published(paper),
+                     PlusMinus(row["mean"], row["std_episodes"]),
                      row["std_seeds"] if len(row["returns"]) > 1 else None,
                      Interval(*row["ci95"]),
                      None if paper is None else row["mean"] / paper[0]])
@@ -202,7 +205,7 @@ def table2_against_paper(results: dict, labels: Mapping[str, str],
     """
     header = ["environment", "method", "paper (min)", "reproduction (min)",
               "iterations per s", "ratio"]
-    rows = [[env_id, labels[method], PlusMinus(*published[env_id][method]),
+    rows = [[env_id, labels[method], _published(published[env_id][method]),
              PlusMinus(timing["minutes_mean"], timing["minutes_std"]),
              float(np.mean([run["iterations_per_second"] for run in timing["runs"]])),
              timing["minutes_mean"] / published[env_id][method][0]]
