@@ -86,7 +86,7 @@ def play_until_it_ends(env_id: str, policy: Policy, seed: int) -> Ending:
 
 def distance_to_demonstration(observations: np.ndarray, demo: Demonstration) -> np.ndarray:
     """Per visited state, the Euclidean distance to the demonstration's nearest state, each
-    coordinate divided by its standard deviation over the demonstration (chapter 7).
+    coordinate divided by its standard deviation over the demonstration (chapters 4 and 7).
 
     1 is one standard deviation of the demonstration in one coordinate; the
     demonstration's own states are at distance 0.

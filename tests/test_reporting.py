@@ -13,6 +13,7 @@ from oneshot.lab import reproduce
 from oneshot.lab.reporting import (
     Interval,
     PlusMinus,
+    bench_numbers,
     listing,
     markdown_name,
     markdown_table,
@@ -162,3 +163,21 @@ def test_table2_against_the_paper_compares_minutes_and_names_the_rate():
     assert rows == [["environment", "method", "paper (min)", "reproduction (min)",
                      "iterations per s", "ratio"],
                     ["Pendulum-v1", "GAN", "20.00 ± 2.00", "5.00 ± 0.25", "2,000", "0.250"]]
+
+
+def test_the_benchmarks_numbers_are_its_medians_ranges_and_verdicts():
+    bench = json.loads((results_dir() / "bench" / "gan.json").read_text())
+    numbers = bench_numbers(bench)
+    medians = {env_id: entry["median"] for env_id, entry in bench["environments"].items()}
+    for env_id, row in medians.items():
+        assert numbers[f"bench-{env_id}-training_seconds"] == row["training_seconds"]
+        assert numbers[f"bench-{env_id}-kflops"] == row["flops_per_sample"] / 1000
+    minutes = [row["plain_seconds_extrapolated"] / 60 for row in medians.values()]
+    assert (numbers["bench-plain-minutes-low"], numbers["bench-plain-minutes-high"]) == \
+        (min(minutes), max(minutes))
+    for key in bench["targets"]:
+        missed = [env_id for env_id, row in medians.items() if not row["meets"][key]]
+        verdict = numbers[f"bench-verdict-{key}"]
+        assert verdict == "met on both environments" if not missed else \
+            all(env_id in verdict for env_id in missed)
+    assert numbers["bench-samples"] == bench["samples"] and numbers["bench-runs"] == 3

@@ -127,6 +127,58 @@ def markdown_name(name: str) -> str:
     return re.sub(r"(?:(\d+) x )?10\^(\d+)", power, name)
 
 
+# --- The GAN benchmark's numbers (``oneshot.lab.bench_gan``) --------------------------
+
+BENCH_MEDIANS = ("floor_seconds", "plain_seconds_extrapolated", "eager_seconds_extrapolated",
+                 "training_seconds", "package_wait_seconds", "cold_compile_seconds",
+                 "imitate_seconds", "five_seeds_imitate_seconds", "training_over_floor",
+                 "eager_over_plain", "compiled_over_plain", "five_over_one_seed",
+                 "five_seed_floor_over_one_seed", "product_gflops")
+"""The medians of a benchmark report the appendix quotes per environment."""
+BENCH_SPREADS = ("compiled_over_plain", "training_over_floor", "eager_over_plain",
+                 "imitate_seconds", "five_over_one_seed", "five_seed_floor_over_one_seed",
+                 "cold_compile_seconds", "package_wait_seconds")
+"""The medians the text quotes as a range over the environments, lowest to highest."""
+
+
+def bench_numbers(bench: dict) -> dict[str, object]:
+    """The numbers the appendix quotes from a GAN benchmark report, by the names it reads.
+
+    ``bench-ENV-KEY`` for each of :data:`BENCH_MEDIANS` (and the thousands of
+    flops per sample, the plain and the fast policies' mean returns),
+    ``bench-KEY-low`` and ``-high`` over the environments for each of
+    :data:`BENCH_SPREADS` and for the plain trainer's extrapolated minutes
+    (``plain-minutes``), the report's budgets, runs, processor, targets, and
+    each target's verdict as the report judges it.
+    """
+    environments = bench["environments"]
+    medians = {env_id: entry["median"] for env_id, entry in environments.items()}
+    numbers: dict[str, object] = {}
+    for env_id, entry in environments.items():
+        for key in BENCH_MEDIANS:
+            numbers[f"bench-{env_id}-{key}"] = entry["median"][key]
+        numbers[f"bench-{env_id}-kflops"] = entry["median"]["flops_per_sample"] / 1000
+        for name in ("plain", "fast"):
+            numbers[f"bench-{env_id}-{name}_mean"] = entry["quality"][f"{name}_mean"]
+    for key in ("samples", "plain_samples", "quality_samples"):
+        numbers[f"bench-{key}"] = bench[key]
+    numbers["bench-runs"] = len(next(iter(environments.values()))["runs"])
+    numbers["bench-cpu"] = bench["provenance"]["cpu"]
+    numbers["bench-cores"] = bench["provenance"]["cores"]
+    spreads = {"plain-minutes": [row["plain_seconds_extrapolated"] / 60
+                                 for row in medians.values()]}
+    spreads |= {key: [row[key] for row in medians.values()] for key in BENCH_SPREADS}
+    for name, values in spreads.items():
+        numbers[f"bench-{name}-low"] = min(values)
+        numbers[f"bench-{name}-high"] = max(values)
+    for key, value in bench["targets"].items():
+        numbers[f"bench-target-{key}"] = value
+        missed = [env_id for env_id, row in medians.items() if not row["meets"][key]]
+        numbers[f"bench-verdict-{key}"] = ("met on both environments" if not missed
+                                           else "missed on " + listing(missed))
+    return numbers
+
+
 # --- Tables 1 and 2 of a reproduction (``oneshot.lab.reproduce``) ------------------
 
 
