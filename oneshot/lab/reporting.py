@@ -127,6 +127,58 @@ def markdown_name(name: str) -> str:
     return re.sub(r"(?:(\d+) x )?10\^(\d+)", power, name)
 
 
+# --- The GAN benchmark's numbers (``oneshot.lab.bench_gan``) --------------------------
+
+BENCH_MEDIANS = ("floor_seconds", "plain_seconds_extrapolated", "eager_seconds_extrapolated",
+                 "training_seconds", "package_wait_seconds", "cold_compile_seconds",
+                 "imitate_seconds", "five_seeds_imitate_seconds", "training_over_floor",
+                 "eager_over_plain", "compiled_over_plain", "five_over_one_seed",
+                 "five_seed_floor_over_one_seed", "product_gflops")
+"""The medians of a benchmark report the appendix quotes per environment."""
+BENCH_SPREADS = ("compiled_over_plain", "training_over_floor", "eager_over_plain",
+                 "imitate_seconds", "five_over_one_seed", "five_seed_floor_over_one_seed",
+                 "cold_compile_seconds", "package_wait_seconds")
+"""The medians the text quotes as a range over the environments, lowest to highest."""
+
+
+def bench_numbers(bench: dict) -> dict[str, object]:
+    """The numbers the appendix quotes from a GAN benchmark report, by the names it reads.
+
+    ``bench-ENV-KEY`` for each of :data:`BENCH_MEDIANS` (and the thousands of
+    flops per sample, the plain and the fast policies' mean returns),
+    ``bench-KEY-low`` and ``-high`` over the environments for each of
+    :data:`BENCH_SPREADS` and for the plain trainer's extrapolated minutes
+    (``plain-minutes``), the report's budgets, runs, processor, targets, and
+    each target's verdict as the report judges it.
+    """
+    environments = bench["environments"]
+    medians = {env_id: entry["median"] for env_id, entry in environments.items()}
+    numbers: dict[str, object] = {}
+    for env_id, entry in environments.items():
+        for key in BENCH_MEDIANS:
+            numbers[f"bench-{env_id}-{key}"] = entry["median"][key]
+        numbers[f"bench-{env_id}-kflops"] = entry["median"]["flops_per_sample"] / 1000
+        for name in ("plain", "fast"):
+            numbers[f"bench-{env_id}-{name}_mean"] = entry["quality"][f"{name}_mean"]
+    for key in ("samples", "plain_samples", "quality_samples"):
+        numbers[f"bench-{key}"] = bench[key]
+    numbers["bench-runs"] = len(next(iter(environments.values()))["runs"])
+    numbers["bench-cpu"] = bench["provenance"]["cpu"]
+    numbers["bench-cores"] = bench["provenance"]["cores"]
+    spreads = {"plain-minutes": [row["plain_seconds_extrapolated"] / 60
+                                 for row in medians.values()]}
+    spreads |= {key: [row[key] for row in medians.values()] for key in BENCH_SPREADS}
+    for name, values in spreads.items():
+        numbers[f"bench-{name}-low"] = min(values)
+        numbers[f"bench-{name}-high"] = max(values)
+    for key, value in bench["targets"].items():
+        numbers[f"bench-target-{key}"] = value
+        missed = [env_id for env_id, row in medians.items() if not row["meets"][key]]
+        numbers[f"bench-verdict-{key}"] = ("met on both environments" if not missed
+                                           else "missed on " + listing(missed))
+    return numbers
+
+
 # --- Tables 1 and 2 of a reproduction (``oneshot.lab.reproduce``) ------------------
 
 
@@ -151,6 +203,68 @@ def table1_markdown(results: dict, labels: Mapping[str, str]) -> str:
             for method, row in table1_rows(entry)]
     # the text columns' zeros are never used
     return markdown_table(header, rows, precision=[0, 0, 2, 2, 1, 0])
+
+
+Published = tuple[float, float | None]
+"""A number a paper prints, its mean and the spread beside it (None where it gives none);
+``oneshot.paper.Score`` is one."""
+
+
+def _published(number: Published) -> Cell:
+    mean, spread = number
+    return mean if spread is None else PlusMinus(mean, spread)
+
+
+def table1_against_paper(entry: dict, methods: Sequence[str], labels: Mapping[str, str],
+                         published: Mapping[str, Published],
+                         others: Mapping[str, dict] | None = None) -> str:
+    """One environment's rows of Table 1 beside the paper's numbers, as a bare Markdown table.
+
+    ``entry`` is the environment's part of a reproduction's results; its
+    ``methods`` are shown in that order, named by ``labels``, then its
+    reference where there is one, then ``others``: rows that are no method of
+    the run (a random policy), each a :func:`oneshot.evaluate.return_statistics`
+    record under the name the table shows.  ``published`` holds the paper's
+    number for the rows it reports; the others leave the paper's column and
+    the ratio (reproduction over paper) empty.  A row of one policy (the
+    expert, the reference, a random policy) has no spread over seeds.
+    """
+    header = ["method", "paper", "reproduction", "std over seeds", "95% interval",
+              "ratio"]
+    named = [(labels[method], entry["methods"][method], published.get(method))
+             for method in methods]
+    named += [(labels[name], row, None) for name, row in table1_rows(entry)
+              if name not in entry["methods"]]
+    named += [(name, row, None) for name, row in (others or {}).items()]
+    rows: list[list[Cell]] = []
+    for label, row, paper in named:
+        rows.append([label, None if paper is None else _published(paper),
+                     PlusMinus(row["mean"], row["std_episodes"]),
+                     row["std_seeds"] if len(row["returns"]) > 1 else None,
+                     Interval(*row["ci95"]),
+                     None if paper is None else row["mean"] / paper[0]])
+    return markdown_table(header, rows, precision=[0, 2, 2, 2, 1, 2], align="lrrrrr")
+
+
+def table2_against_paper(results: dict, labels: Mapping[str, str],
+                         published: Mapping[str, Mapping[str, Published]]) -> str:
+    """Table 2 of a reproduction's results beside the paper's, as a bare Markdown table.
+
+    Per environment and timed method: the paper's minutes (``published``, by
+    environment and method, as ``oneshot.paper.TABLE2``), the reproduction's,
+    both mean ± std over the timed runs, the iterations per second those runs
+    ran at, and the ratio of the two means (reproduction over paper).
+    """
+    header = ["environment", "method", "paper (min)", "reproduction (min)",
+              "iterations per s", "ratio"]
+    rows = [[env_id, labels[method], _published(published[env_id][method]),
+             PlusMinus(timing["minutes_mean"], timing["minutes_std"]),
+             float(np.mean([run["iterations_per_second"] for run in timing["runs"]])),
+             timing["minutes_mean"] / published[env_id][method][0]]
+            for env_id, entry in results["environments"].items()
+            for method, timing in entry["timing"].items()]
+    return markdown_table(header, rows, precision=[0, 0, 2, 2, 0, 3], align="llrrrr",
+                          thousands=True)
 
 
 def write_tables(out: Path, results: dict, labels: Mapping[str, str]) -> None:
