@@ -1,0 +1,218 @@
+"""Chapter 6's comparisons of methods, as tables and quoted numbers, from committed results.
+
+A reproduction's results (``oneshot.lab.reproduce.load_results``) hold every
+method's returns on the test episodes; the study's ablations
+(``oneshot.lab.study.load_study(..., part="ablations")``) hold each variant's
+on the validation episodes.  The functions here set methods side by side:
+the extended Table 1, what each row costs, the ablations' points, the
+demonstration's start, and the GAN against behavioural cloning on the same
+data.  Each table is for one environment, so that it fits a page's column;
+the tables are made by :func:`oneshot.lab.reporting.markdown_table`.  Nothing
+here trains a policy; the random policy's returns are played by the caller
+(``oneshot.evaluate.evaluate``) and passed in.
+"""
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from oneshot import paper
+from oneshot.evaluate import Evaluation, return_statistics
+from oneshot.lab.reporting import Cell, Interval, PlusMinus, listing, markdown_table
+from oneshot.lab.study import Ablation, study_demonstration
+
+TARGETS = {"CartPole-v1": 0.05, "Pendulum-v1": 0.10}
+"""Chapter 6's first target: the largest gap to the expert, as a share of the expert's
+magnitude, that counts as imitating at the expert's level."""
+
+STUDY_DEMOS = (2, 5, 10)
+"""The ablation's numbers of demonstrations beyond one that the verdict's table quotes."""
+
+
+def provenance(results: dict) -> str:
+    """Where a reproduction's numbers come from: its budget, seeds, and the commits and
+    CPUs that made its units, one line each."""
+    lines = [f"full run: {not results['quick']}; training seeds {results['training_seeds']}"]
+    for made in results["made_by"]:
+        dirty = " (with uncommitted changes)" if made["git_dirty"] else ""
+        lines.append(f"{made['units']} units: commit {made['git_commit'][:10]}{dirty}, "
+                     f"{made['cpu']}")
+    return "\n".join(lines)
+
+
+def methods_of(results: dict, env_id: str) -> dict[str, dict]:
+    """One environment's rows of the reproduction, by method."""
+    return results["environments"][env_id]["methods"]
+
+
+def gap(results: dict, env_id: str, method: str) -> float:
+    """The expert's mean return minus the method's, as a share of the expert's magnitude."""
+    rows = methods_of(results, env_id)
+    expert = rows["trpo"]["mean"]
+    return (expert - rows[method]["mean"]) / abs(expert)
+
+
+def meets_target(results: dict, env_id: str, method: str) -> bool:
+    """Whether the method's gap to the expert is within the environment's :data:`TARGETS`."""
+    return gap(results, env_id, method) <= TARGETS[env_id]
+
+
+def met_by(results: dict, env_id: str, labels: Mapping[str, str]) -> str:
+    """The methods (the expert excluded) that meet the first target, as prose lists them."""
+    met = [labels[m] for m in methods_of(results, env_id) if m != "trpo"
+           and meets_target(results, env_id, m)]
+    return listing(met) if met else "no method"
+
+
+def extended_table1(results: dict, env_id: str, labels: Mapping[str, str],
+                    random: Evaluation) -> str:
+    """The extended Table 1 of one environment: the paper's two rows, every method, and the
+    random policy, each with its gap to the expert and whether it meets the target.
+
+    ``random`` is the random policy played on the same test episodes.  The paper's GAN is
+    measured against the paper's expert; every other row against the reproduction's.
+    """
+    if random.seeds != results["evaluation_seeds"]:
+        raise ValueError(f"the random policy played {random.seeds}, not the test episodes "
+                         f"{results['evaluation_seeds']}")
+    rows = methods_of(results, env_id)
+    expert = rows["trpo"]["mean"]
+    paper_expert, paper_gan = (paper.TABLE1[env_id][m].mean for m in ("trpo", "gan"))
+    table: list[list[Cell]] = [
+        ["paper: TRPO expert", paper.table1_text(env_id, "trpo"), None, None, None, None],
+        ["paper: GAN", paper.table1_text(env_id, "gan"), None, None,
+         f"{(paper_expert - paper_gan) / abs(paper_expert):.1%}", None]]
+    for method, row in rows.items():
+        met = None if method == "trpo" else "yes" if meets_target(results, env_id, method) \
+            else "no"
+        table.append([labels[method], PlusMinus(row["mean"], row["std_episodes"]),
+                      row["std_seeds"], Interval(*row["ci95"]),
+                      f"{gap(results, env_id, method):.1%}", met])
+    chance = return_statistics([random.returns.tolist()])
+    table.append(["random actions", PlusMinus(random.mean, random.std), None,
+                  Interval(*chance["ci95"]), f"{(expert - random.mean) / abs(expert):.1%}",
+                  None])
+    return markdown_table(["method", "mean ± std", "seeds' std", "95% interval", "gap",
+                           "met"], table, precision=[0, 2, 2, 1, 0, 0], align="lrrrrl")
+
+
+def costs_table(results: dict, env_id: str, labels: Mapping[str, str],
+                expert_steps: int) -> str:
+    """What each row of one environment's Table 1 costs: environment steps per seed,
+    training minutes for all seeds, and the mean return bought.
+
+    The expert, whose training is not timed in the reproduction, is charged its
+    ``expert_steps`` at the rate of the reproduction's TRPO timing runs (Table 2).
+    """
+    entry = results["environments"][env_id]
+    rate = np.mean([run["iterations_per_second"] for run in entry["timing"]["trpo"]["runs"]])
+    rows = entry["methods"]
+    table: list[list[Cell]] = [["TRPO expert (one seed, at Table 2's rate)", f"{expert_steps:,}",
+                          expert_steps / rate / 60, rows["trpo"]["mean"]]]
+    for method, row in rows.items():
+        if method != "trpo":
+            # only GAIL acts in the environment; the imitators learn from the demonstration
+            steps = int(np.mean(row["env_steps"])) if "env_steps" in row else 0
+            table.append([labels[method], f"{steps:,}", row["train_minutes"], row["mean"]])
+    return markdown_table(["method", "environment steps per seed", "minutes, all seeds",
+                           "mean return"], table, precision=[0, 0, 2, 1], align="lrrr")
+
+
+def ablation_means(rows: Sequence[dict], ablation: Ablation) -> dict[str, dict]:
+    """Per series of ``ablation``, the mean return at each of its settings.
+
+    ``rows`` are the study's rows of the ablation's environment.
+    """
+    by_name = {row["name"]: row for row in rows}
+    return {series: {value: by_name[variant.name]["mean"] for value, variant in points}
+            for series, points in ablation.series.items()}
+
+
+def ablation_table(rows: Sequence[dict], ablations: Sequence[Ablation]) -> str:
+    """Every point of one environment's ablations: the mean over seeds, the seeds' spread,
+    the 95% bootstrap interval, and the training minutes of all seeds."""
+    by_name = {row["name"]: row for row in rows}
+    table: list[list[Cell]] = []
+    for ablation in ablations:
+        for series, points in ablation.series.items():
+            for value, variant in points:
+                row = by_name[variant.name]
+                stats = return_statistics(row["returns"])
+                setting = f"{value:,}" if isinstance(value, int) else value
+                table.append([ablation.title, series, setting, stats["mean"],
+                              stats["std_seeds"], Interval(*stats["ci95"]),
+                              row["train_seconds"] / 60])
+    return markdown_table(["ablation", "series", "setting", "mean", "seeds' std",
+                           "95% interval", "minutes"], table, precision=[0, 0, 0, 1, 1, 1, 1],
+                          align="lllrrrr")
+
+
+def starts_table(rows: Sequence[dict], starts: Ablation) -> str:
+    """Pendulum's demonstrations from several starts: each start's angle and velocity, the
+    expert's return on that episode, and the mean return of every series trained on it.
+
+    ``starts`` is the study's ablation of the demonstration's start, whose settings are
+    reset seeds; its demonstrations are recorded again from the shipped expert.
+    """
+    by_name = {row["name"]: row for row in rows}
+    table: list[list[Cell]] = []
+    for points in zip(*starts.series.values(), strict=True):
+        seed, first = points[0]
+        demo = study_demonstration("Pendulum-v1", first.demo_seed)
+        cos, sin, velocity = demo.observations[0]
+        table.append([f"reset(seed={seed})", f"{np.degrees(np.arctan2(sin, cos)):.0f}°",
+                      float(velocity), demo.total_return,
+                      *(by_name[variant.name]["mean"] for _, variant in points)])
+    return markdown_table(["demonstration", "start angle", "start velocity", "demo return",
+                           *starts.series], table,
+                          precision=[0, 0, 2, 1, *[1] * len(starts.series)],
+                          align="lrrr" + "r" * len(starts.series))
+
+
+def verdict_table(results: dict, env_id: str, study_rows: Sequence[dict]) -> str:
+    """The GAN against behavioural cloning on the same data, in one environment: the
+    reproduction's rows (test episodes) and the ablation's with more demonstrations
+    (validation episodes), mean return over the seeds and training minutes of all seeds."""
+    rows = methods_of(results, env_id)
+    table: list[list[Cell]] = [
+        [data, "test", rows[gan]["mean"], rows[bc]["mean"], rows[gan]["train_minutes"],
+         rows[bc]["train_minutes"]]
+        for data, gan, bc in (("the demonstration", "gan", "bc"),
+                              ("+ its mirror image", "gan+mirror", "bc+mirror"))]
+    by_name = {row["name"]: row for row in study_rows}
+    for count in STUDY_DEMOS:
+        gan, bc = (by_name[f"{method}, {count} demonstrations"] for method in ("GAN", "BC"))
+        table.append([f"{count} demonstrations", "validation", gan["mean"], bc["mean"],
+                      gan["train_seconds"] / 60, bc["train_seconds"] / 60])
+    return markdown_table(["data", "scored on", "GAN", "BC", "GAN minutes", "BC minutes"],
+                          table, precision=[0, 0, 1, 1, 2, 2], align="llrrrr")
+
+
+def episode_returns(results: dict, env_id: str, start: int, seed_index: int = 0
+                    ) -> dict[str, float]:
+    """Every method's return on the test episode started by ``reset(seed=start)``, its
+    policy of the ``seed_index``-th training seed (the expert's one policy)."""
+    first, count = results["evaluation_seeds"]["first"], results["evaluation_seeds"]["count"]
+    if not first <= start < first + count:
+        raise ValueError(f"reset(seed={start}) is not one of the {count} test episodes "
+                         f"from {first}")
+    return {method: float(row["returns"][0 if method == "trpo" else seed_index][start - first])
+            for method, row in methods_of(results, env_id).items()}
+
+
+def training_return_over(curves: Sequence[Sequence[dict]], low: float, high: float) -> float:
+    """The mean training return logged between the shares ``low`` and ``high`` of each
+    seed's run (by environment steps, ``low`` excluded), averaged over the seeds.
+
+    ``curves`` are a method's learning curves (GAIL's ``curves``), one per seed; a
+    point whose ``mean_return`` is None logged no return and is skipped.
+    """
+    means = []
+    for curve in curves:
+        points = [c for c in curve if c["mean_return"] is not None]
+        last = points[-1]["steps"]
+        inside = [c["mean_return"] for c in points if low * last < c["steps"] <= high * last]
+        if not inside:
+            raise ValueError(f"no return was logged between {low:.0%} and {high:.0%} of a run")
+        means.append(np.mean(inside))
+    return float(np.mean(means))
