@@ -72,6 +72,17 @@ def test_the_gap_is_a_share_of_the_experts_magnitude_and_the_target_its_bound(re
     assert comparisons.met_by(results, ENV, labels) == "no method"
 
 
+def test_the_quoted_numbers_are_each_methods_mean_gap_and_spread_by_name(results):
+    numbers = comparisons.quoted_numbers(results, ENV, "pend")
+    assert numbers["expert_pend"] == -100.0
+    assert numbers["target_pend"] == pytest.approx(-110.0)  # Pendulum's target: 10%
+    assert numbers["gan_pend"] == pytest.approx(-105.0)
+    assert numbers["bc_pend_gap"] == pytest.approx(0.20)
+    assert numbers["gail_pend_std_seeds"] == 0.0
+    results["environments"][ENV]["methods"]["gan+mirror"] = _row([[-101.0, -101.0, -101.0]])
+    assert comparisons.quoted_numbers(results, ENV, "pend")["gan_mirror_pend"] == -101.0
+
+
 def test_the_extended_table_has_the_papers_rows_every_method_and_the_random_policy(results):
     random = Evaluation(ENV, EPISODES["first"], np.array([-1000.0, -1200.0, -1100.0]),
                         np.array([200, 200, 200]))
@@ -120,6 +131,27 @@ def test_an_ablations_means_and_table_follow_its_series():
                                               ["window length", "GAN", "100", "21.0"],
                                               ["window length", "BC", "10", "31.0"]]
     assert {row[4] for row in table[1:]} == {"1.0"} and {row[6] for row in table[1:]} == {"2.0"}
+
+
+def test_the_ablation_numbers_name_each_quoted_point():
+    ablations = study.ABLATIONS["CartPole-v1"]
+    variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
+    # every point's mean is its number in the study's order, so each quote can be traced
+    rows = [{"name": name, "mean": float(number)} for number, name in enumerate(variants)]
+    mean = {row["name"]: row["mean"] for row in rows}
+    by_title = {a.title: a for a in ablations}
+    numbers = comparisons.ablation_numbers(rows, ablations, "cart")
+    windows = [mean[v.name] for _, v in by_title["window length"].series["GAN"]]
+    assert numbers["window_best_cart"] == max(windows)
+    assert numbers["window_worst_cart"] == min(windows)
+    demos = dict(by_title["number of demonstrations"].series["BC"])
+    assert numbers["demos_bc_5_cart"] == mean[demos[5].name]
+    budget = dict(by_title["training budget"].series["GAN"])
+    beyond = [mean[v.name] for samples, v in budget.items() if samples > study.BASE["samples"]]
+    assert numbers["budget_beyond_best_cart"] == max(beyond)
+    symmetry = dict(by_title["symmetry"].series["GAN"])
+    assert numbers["symmetry_gan_cart"] == mean[symmetry["+ mirror image"].name]
+    assert numbers["symmetry_gan_plain_cart"] == mean[symmetry["demonstration"].name]
 
 
 def test_the_verdict_sets_the_gan_and_bc_on_the_same_data_side_by_side(results):

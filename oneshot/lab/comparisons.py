@@ -19,7 +19,7 @@ import numpy as np
 from oneshot import paper
 from oneshot.evaluate import Evaluation, return_statistics
 from oneshot.lab.reporting import Cell, Interval, PlusMinus, listing, markdown_table
-from oneshot.lab.study import Ablation, study_demonstration
+from oneshot.lab.study import BASE, Ablation, study_demonstration
 
 TARGETS = {"CartPole-v1": 0.05, "Pendulum-v1": 0.10}
 """Chapter 6's first target: the largest gap to the expert, as a share of the expert's
@@ -55,6 +55,22 @@ def gap(results: dict, env_id: str, method: str) -> float:
 def meets_target(results: dict, env_id: str, method: str) -> bool:
     """Whether the method's gap to the expert is within the environment's :data:`TARGETS`."""
     return gap(results, env_id, method) <= TARGETS[env_id]
+
+
+def quoted_numbers(results: dict, env_id: str, key: str) -> dict[str, float]:
+    """The numbers of one environment's Table 1 that chapter 6's text quotes, by the names
+    its sentences use: the expert's mean (``expert_KEY``), the first target's bound
+    (``target_KEY``), and each method's mean, gap and seeds' spread (``gan_mirror_KEY``,
+    ``gan_mirror_KEY_gap``, ``gan_mirror_KEY_std_seeds``; a ``+`` is written ``_``)."""
+    rows = methods_of(results, env_id)
+    expert = rows["trpo"]["mean"]
+    numbers = {f"expert_{key}": expert,
+               f"target_{key}": expert - TARGETS[env_id] * abs(expert)}
+    for method, row in rows.items():
+        name = f"{method.replace('+', '_')}_{key}"
+        numbers |= {name: row["mean"], f"{name}_gap": gap(results, env_id, method),
+                    f"{name}_std_seeds": row["std_seeds"]}
+    return numbers
 
 
 def met_by(results: dict, env_id: str, labels: Mapping[str, str]) -> str:
@@ -126,6 +142,31 @@ def ablation_means(rows: Sequence[dict], ablation: Ablation) -> dict[str, dict]:
     by_name = {row["name"]: row for row in rows}
     return {series: {value: by_name[variant.name]["mean"] for value, variant in points}
             for series, points in ablation.series.items()}
+
+
+def ablation_numbers(rows: Sequence[dict], ablations: Sequence[Ablation], key: str
+                     ) -> dict[str, float]:
+    """The numbers of one environment's ablations that chapter 6's text quotes, by the
+    names its sentences use (``KEY`` names the environment): the GAN's best and worst
+    window length, each series' mean at every number of demonstrations, the GAN's best
+    and worst below and beyond the base's budget, and each series with and without the
+    mirror image.  ``ablations`` are the environment's :data:`~oneshot.lab.study.ABLATIONS`.
+    """
+    means = {ablation.title: ablation_means(rows, ablation) for ablation in ablations}
+    window = means["window length"]["GAN"].values()
+    numbers = {f"window_best_{key}": max(window), f"window_worst_{key}": min(window)}
+    for series, points in means["number of demonstrations"].items():
+        numbers |= {f"demos_{series.lower()}_{count}_{key}": mean
+                    for count, mean in points.items()}
+    budget = means["training budget"]["GAN"]
+    for side, chosen in (("below", [m for s, m in budget.items() if s < BASE["samples"]]),
+                         ("beyond", [m for s, m in budget.items() if s > BASE["samples"]])):
+        numbers |= {f"budget_{side}_best_{key}": max(chosen),
+                    f"budget_{side}_worst_{key}": min(chosen)}
+    for series, points in means["symmetry"].items():
+        numbers |= {f"symmetry_{series.lower()}_{key}": points["+ mirror image"],
+                    f"symmetry_{series.lower()}_plain_{key}": points["demonstration"]}
+    return numbers
 
 
 def ablation_table(rows: Sequence[dict], ablations: Sequence[Ablation]) -> str:
