@@ -3,11 +3,12 @@
 Nothing here trains or evaluates; every function draws what the rest of the
 package computed or the book committed.
 
-=============  ============================================================
-``render``     frames, filmstrips, animations and the episode explorer (ch. 1)
-``figures``    the chapters' figures and explorers (chapters 3 to 7)
-``widgets``    what every explorer is: controls redrawing a saved picture
-``style``      the one figure style: drawn at the width shown, retina PNGs
-``page``       what a chapter glues onto its page: figures, numbers, tables
-=============  ============================================================
+===============  ===============================================================
+``render``       frames, filmstrips, animations and the episode explorer (ch. 1)
+``figures``      the chapters' figures and explorers (chapters 3 to 7)
+``comparisons``  chapter 6's figures of methods and settings side by side
+``widgets``      what every explorer is: controls redrawing a saved picture
+``style``        the one figure style: drawn at the width shown, retina PNGs
+``page``         what a chapter glues onto its page: figures, numbers, tables
+===============  ===============================================================
 """
