@@ -32,18 +32,19 @@ def test_the_table_holds_numbers_and_the_notes_hold_the_words() -> None:
                              "tab-hopper-table")]
     table = anchors.anchors_markdown(rows).splitlines()
     assert table[0] == "| " + " | ".join(anchors.HEADER) + " |"
-    assert table[1] == "| :--- | :--- | ---: | ---: | ---: |"
+    assert table[1] == "| :--- | :--- | ---: | ---: | ---: | ---: |"
     cells = [[cell.strip() for cell in line.strip("|").split(" | ")] for line in table[2:]]
     assert len(cells) == len(rows)
     zoo, gail, _, fixed, valuedice, ours = cells
-    assert zoo == ["TRPO (sb3-contrib) {cite:p}`raffin2020zoo`", "Hopper-v3", "0", "1.00",
-                   "3,618.4 ± 356.8"]
-    assert gail[3:] == ["25.05", ""]  # settings only: no return
-    assert fixed[4] == "≈ 1,000" and valuedice[3:] == ["", ""]
-    assert ours == ["this book: GAIL", "Hopper-v5", "1", "1.00", "3,500.0"]
+    assert zoo == ["TRPO (sb3-contrib) {cite:p}`raffin2020zoo`", "v3", "0", "1.00",
+                   "3,618.4", "356.8"]
+    assert gail[3:] == ["25.05", "", ""]  # settings only: no return
+    assert fixed[1] == "" and fixed[4:] == ["≈ 1,000", ""]  # DAC names no version
+    assert valuedice[3:] == ["", "", ""]
+    assert ours == ["this book: GAIL", "v5", "1", "1.00", "3,500.0", ""]
     for row in cells:  # every numeric cell is a number, or blank
         for cell in row[2:]:
-            assert re.fullmatch(r"(≈ )?[\d,]+(\.\d+)?( ± [\d.]+)?|", cell), row
+            assert re.fullmatch(r"(≈ )?[\d,]+(\.\d+)?|", cell), row
 
     notes = anchors.anchors_notes(rows).splitlines()
     assert len(notes) == len(rows)

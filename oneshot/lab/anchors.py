@@ -8,11 +8,12 @@ text column and every figure keeps its source.
 
 from collections.abc import Sequence
 
-from oneshot.lab.reporting import PlusMinus, markdown_name, markdown_table
+from oneshot.lab.reporting import markdown_name, markdown_table
 from oneshot.published import Anchor
 
-HEADER = ("method", "task", "demos", "env. steps (millions)", "mean return")
-"""The anchors table's columns; ``demos`` counts expert trajectories (0 for RL)."""
+HEADER = ("method", "Hopper", "demos", "env. steps (millions)", "mean return", "std")
+"""The anchors table's columns: the task's version, the expert trajectories given (0 for
+RL), the steps, and the return with its spread over episodes, where the source gives them."""
 
 
 def book_row(method: str, task: str, demonstrations: int, env_steps: float,
@@ -31,22 +32,24 @@ def _method(entry: Anchor) -> str:
     return f"{entry.method} {{cite:p}}`{entry.citation}`" if entry.citation else entry.method
 
 
-def _return(entry: Anchor) -> str | float | PlusMinus | None:
-    if entry.mean_return is None:
-        return None
-    if entry.approximate:  # "about 1,000" in the source: no decimals it did not give
+def _return(entry: Anchor) -> str | float | None:
+    if entry.approximate and entry.mean_return is not None:
+        # "about 1,000" in the source: no decimals it did not give
         return f"≈ {entry.mean_return:,.0f}"
-    if entry.return_std is None:
-        return entry.mean_return
-    return PlusMinus(entry.mean_return, entry.return_std)
+    return entry.mean_return
 
 
 def anchors_markdown(rows: Sequence[Anchor]) -> str:
-    """The anchors as a Markdown table: a blank cell is a number the source does not give."""
-    cells = [(_method(entry), entry.task, entry.demonstrations,
-              None if entry.env_steps is None else entry.env_steps / 1e6, _return(entry))
+    """The anchors as a Markdown table: a blank cell is what the source does not give.
+
+    The version column is the task's version alone (``v3`` of ``Hopper-v3``),
+    so that the numbers keep the width.
+    """
+    cells = [(_method(entry), entry.task.removeprefix("Hopper").removeprefix("-"),
+              entry.demonstrations, None if entry.env_steps is None else entry.env_steps / 1e6,
+              _return(entry), entry.return_std)
              for entry in rows]
-    return markdown_table(HEADER, cells, precision=(0, 0, 0, 2, 1), align="llrrr",
+    return markdown_table(HEADER, cells, precision=(0, 0, 0, 2, 1, 1), align="llrrrr",
                           thousands=True)
 
 
