@@ -13,6 +13,7 @@ every number came from and writes the tables.
 ``study``       the study behind the GAN's defaults, and the ablations
 ``reproduce``   Tables 1 and 2 end to end, and chapters 6 and 7's tables
 ``reporting``   Markdown tables and quoted numbers from results
+``anchors``     chapter 7's table of published Hopper anchors, with its notes
 ``bench``       TRPO's speed and quality benchmarks
 ``bench_gan``   the GAN's speed against the machine's limit, and quality
 ``runs``        what each command does, called without the command line
