@@ -8,19 +8,27 @@ visible cell says what it shows, not how it is stored.  myst-nb is imported
 when a function is called, so the package runs where it is not installed.
 """
 
+from typing import TYPE_CHECKING
+
 from matplotlib import pyplot as plt
 from matplotlib.figure import Figure
 
+if TYPE_CHECKING:
+    from IPython.display import Image
 
-def figure(name: str, fig: Figure) -> None:
-    """Glue ``fig`` under ``name`` for the text's ``{glue:figure}``, and close it.
 
-    Closed, so that Jupyter does not also print it under the cell.
+def figure(name: str, fig: "Figure | Image") -> None:
+    """Glue ``fig`` under ``name`` for the text's ``{glue:figure}``.
+
+    A matplotlib figure is closed, so that Jupyter does not also print it
+    under the cell; a picture made otherwise (an IPython ``Image``) is glued
+    as it is.
     """
     from myst_nb import glue
 
     glue(name, fig, display=False)
-    plt.close(fig)
+    if isinstance(fig, Figure):
+        plt.close(fig)
 
 
 def number(name: str, value: object) -> None:

@@ -1,7 +1,7 @@
 """The book's one figure style: a figure is drawn at the width the page shows it.
 
 The site's text column shows a figure 672 CSS pixels wide on a 1280-pixel
-screen.  A figure is drawn at 100 dots per inch, so an inch of figure is 100
+screen, its pad included.  A figure is drawn at 100 dots per inch, so an inch of figure is 100
 CSS pixels of page, and at most :data:`COLUMN` inches wide, so the page never
 scales it down: a point of type is then 100/72 CSS pixels, and the smallest type the
 style sets, :data:`SMALLEST_PT`, is 11 pixels tall.  The PNG is saved at
@@ -17,9 +17,10 @@ from matplotlib import pyplot as plt
 from matplotlib.figure import Figure, SubFigure
 from matplotlib.text import Text
 
-COLUMN_PX = 672
-"""The width in CSS pixels a figure is shown at in the text column at 1280 px: the column is
-684 px (sphinx-book-theme's default layout), a glued figure's box 672."""
+COLUMN_PX = 664
+"""The widest figure in CSS pixels: a glued figure's box in the text column at 1280 px is
+672 px (the column is 684, sphinx-book-theme's default layout), less the pad of
+``savefig.pad_inches`` on each side."""
 DPI = 100
 """Dots per inch a figure is drawn at: one inch is this many CSS pixels on the page."""
 COLUMN = COLUMN_PX / DPI
@@ -32,8 +33,10 @@ SMALLEST_PT = 8.0
 RC: dict[str, Any] = {
     "figure.dpi": DPI,
     "savefig.dpi": DPI * RETINA,
-    # the inline backend crops a figure to what it draws ("tight"); a pad would add 20 px
-    "savefig.pad_inches": 0.0,
+    # The inline backend crops a figure to what it draws ("tight") and pads it by this on
+    # each side: the default 0.1 in made a column-wide figure 20 px wider than its box,
+    # and none would let a MuJoCo frame's dark edge touch the figure's (dark mode).
+    "savefig.pad_inches": 0.04,
     "figure.figsize": (COLUMN, 3.2),
     "font.size": 9.0,
     "axes.titlesize": 10.0,
