@@ -215,8 +215,8 @@ def train_plain(config: GANConfig, demos: Demonstrations,
         # timesteps of this update's windows
         t = batches.next(config.samples - samples)
         s, a_expert = data.states[t], data.expert_actions[t]
-        a_generated = generated_actions(G(s), spaces, config.discrete_input,
-                                        noise)
+        a_generated = generated_actions(G(s), spaces,
+                                        config.discrete_input, noise)
 
         # D's step: descend eq. 4.3, i.e. ascend L of eq. 4.1: the
         # expert's pairs to 1, G's to 0

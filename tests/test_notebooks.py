@@ -62,8 +62,9 @@ HIDDEN = {"remove-cell", "remove-input", "hide-input", "hide-cell"}
 PAGES = [*NOTEBOOKS, *sorted((ROOT / "book").glob("*.md"))]
 
 
-def _listings(page: Path) -> Iterator[tuple[str, list[str]]]:
-    """Each ``literalinclude`` of a page, with the source lines it shows."""
+def _listings(page: Path) -> Iterator[tuple[str, list[str], bool]]:
+    """Each ``literalinclude`` of a page: its name, the source lines it shows, and whether
+    it numbers them (the numbers take a character's width of the box)."""
     text = page.read_text()
     if page.suffix == ".ipynb":
         text = "\n".join("".join(cell["source"]) for cell in json.loads(text)["cells"]
@@ -86,13 +87,14 @@ def _listings(page: Path) -> Iterator[tuple[str, list[str]]]:
         if "end-before" in options:
             lines = lines[:next(i for i, line in enumerate(lines)
                                 if options["end-before"] in line)]
-        yield f"{match.group(1)} {options.get('pyobject', options.get('start-at'))}", lines
+        name = f"{match.group(1)} {options.get('pyobject', options.get('start-at'))}"
+        yield name, lines, "linenos" in options
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_every_listing_of_the_package_fits_the_column(page):
-    wide = [f"{name}: {line.strip()[:50]}" for name, lines in _listings(page)
-            for line in lines if len(line) > COLUMN_CHARACTERS]
+    wide = [f"{name}: {line.strip()[:50]}" for name, lines, numbered in _listings(page)
+            for line in lines if len(line) > COLUMN_CHARACTERS - numbered]
     assert not wide, f"{page.name}: {len(wide)} listed lines are too wide:\n" + "\n".join(wide)
 
 
