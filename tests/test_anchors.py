@@ -53,3 +53,15 @@ def test_the_table_holds_numbers_and_the_notes_hold_the_words() -> None:
     assert "$10^{6}$" in notes[2]  # a power of ten is set as math
     assert notes[-1] == ("6. **this book: GAIL**: five seeds. "
                          "Source: {numref}`tab-hopper-table`.")
+
+
+def test_not_numbers_names_each_row_with_words_in_a_numeric_cell() -> None:
+    rows = [*published.HOPPER,
+            anchors.book_row("GAIL", "Hopper-v5", 1, 1e6, 3500.04, None, "five seeds",
+                             "tab-hopper-table")]
+    table = anchors.anchors_markdown(rows)
+    assert anchors.not_numbers(table) == []
+    # a return written in words, or a number with a unit, is caught; a blank is not
+    worded = table.replace("| 3,500.0 |", "| about 3,500 |").replace("| 1.00 |", "| 1 M |", 1)
+    wrong = anchors.not_numbers(worded)
+    assert len(wrong) == 2 and wrong[-1].startswith("this book: GAIL")

@@ -6,6 +6,7 @@ goes in the notes under the table, one per row, so that the table fits the
 text column and every figure keeps its source.
 """
 
+import re
 from collections.abc import Sequence
 
 from oneshot.lab.reporting import markdown_name, markdown_table
@@ -58,3 +59,13 @@ def anchors_notes(rows: Sequence[Anchor]) -> str:
     return "\n".join(f"{number}. **{entry.method}**: {markdown_name(entry.note)}. "
                      f"Source: {entry.source}."
                      for number, entry in enumerate(rows, start=1)) + "\n"
+
+
+def not_numbers(markdown: str) -> list[str]:
+    """The rows of an anchors table (:func:`anchors_markdown`) holding anything but a bare
+    number or a blank right of the method and the version: a number with thousands'
+    commas, "≈" where the source says "about"."""
+    rows = [[cell.strip() for cell in line.strip("|").split(" | ")]
+            for line in markdown.splitlines()[2:]]
+    return [" | ".join(row) for row in rows
+            if not all(re.fullmatch(r"(≈ )?[\d,]+(\.\d+)?|", cell) for cell in row[2:])]
