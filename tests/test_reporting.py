@@ -7,16 +7,24 @@ import numpy as np
 import pytest
 from markdown_it import MarkdownIt
 
-from oneshot import results_dir
-from oneshot.evaluate import return_statistics
+from oneshot import gan, imitation, results_dir
+from oneshot.evaluate import Evaluation, return_statistics
 from oneshot.lab import reproduce
 from oneshot.lab.reporting import (
     Interval,
     PlusMinus,
     bench_numbers,
+    bench_sizes,
+    curve_reading,
+    demo_fit,
     listing,
+    listing_mismatches,
     markdown_name,
     markdown_table,
+    score_reading,
+    scores_table,
+    shortcut_reading,
+    state_reading,
     table1_against_paper,
     table1_markdown,
     table2_against_paper,
@@ -181,3 +189,90 @@ def test_the_benchmarks_numbers_are_its_medians_ranges_and_verdicts():
         assert verdict == "met on both environments" if not missed else \
             all(env_id in verdict for env_id in missed)
     assert numbers["bench-samples"] == bench["samples"] and numbers["bench-runs"] == 3
+
+
+def test_the_bench_sizes_are_the_default_batch_its_updates_and_the_networks_weights(
+        cartpole_demo, pendulum_demo):
+    sizes = bench_sizes({"samples": 10_000}, [cartpole_demo, pendulum_demo])
+    batch = gan.default_config("CartPole-v1").batch_size
+    assert sizes["bench-batch"] == batch and sizes["bench-updates"] == 10_000 // batch
+    weights = [sum(p.numel() for p in network.parameters())
+               for demo in (cartpole_demo, pendulum_demo)
+               for network in gan.initial_networks(gan.default_config(demo.env_id),
+                                                   imitation.prepare(demo), 0)]
+    assert (sizes["bench-weights-low"], sizes["bench-weights-high"]) == \
+        (min(weights), max(weights))
+    assert len(set(weights)) == 4  # G and D differ, and so do the tasks
+
+
+def _quoted():
+    """A function whose listing a walk-through may quote."""
+    first = 1
+    return first
+
+
+def test_a_walk_through_is_held_to_its_listings_line_numbers():
+    assert listing_mismatches(_quoted, {1: "def _quoted", 3: "first = 1"}, 4) == []
+    missed = listing_mismatches(_quoted, {3: "return", 9: "anything"}, 5)
+    assert missed == ["line 3 lacks 'return'", "line 9 lacks 'anything'", "4 lines, not 5"]
+
+
+def test_a_runs_curves_read_as_the_text_quotes_them():
+    # the gap d_expert - d_generated per point: 0.01, 0, 0.1, 0.3, 0.2 at 0 to 4 million
+    curves = [{"samples": s * 1_000_000, "d_loss": [1.38 + d], "d_expert": [0.5 + g / 2],
+               "d_generated": [0.5 - g / 2]}
+              for s, d, g in zip(range(5), (0.0, 0.05, -0.02, 0.0, 0.01),
+                                 (0.01, 0.0, 0.1, 0.3, 0.2), strict=True)]
+    curve = curve_reading(curves)
+    assert curve["d_loss_departure"] == pytest.approx(abs(1.43 - 2 * np.log(2)))
+    assert curve["widest_departure"] == pytest.approx(0.15)
+    assert curve["widest_gap"] == pytest.approx(0.3) and curve["widest_gap_at"] == 3.0
+    assert curve["widest_gap_share"] == 0.75 and curve["final_gap"] == pytest.approx(0.2)
+    assert curve["early_gap"] == pytest.approx(0.01)  # only the first point is in the tenth
+
+
+def test_the_shortcut_reads_the_softmax_margin_after_the_first_snapshot_and_the_distances():
+    distance = np.array([0.3, 0.2, 0.1])
+    measured = {"softmax": [(distance * 0.1, np.array([-5.0, 0.02, -0.01])),
+                            (distance * 0.3, np.array([-5.0, 0.04, 0.03]))],
+                "gumbel": [(distance, np.zeros(3))] * 2,
+                "straight-through": [(distance * 10, np.zeros(3))] * 2}
+    reading = shortcut_reading(measured)
+    assert reading["shortcut_margin_positive"] == 0.75
+    assert reading["shortcut_margin_mean"] == pytest.approx(0.02)
+    assert reading["shortcut_closer_than_gumbel"] == pytest.approx(0.1 / 0.02)
+    assert reading["shortcut_closer_than_straight"] == pytest.approx(1 / 0.02)
+
+
+def test_the_visited_states_are_read_by_distance_share_and_speed():
+    states = np.array([[1.0, 0.0, -3.0], [1.0, 0.0, 1.0], [1.0, 0.0, 4.0]])
+    reading = state_reading({"GAN": states}, {"GAN": np.array([0.1, 0.6, 0.9])},
+                            {"GAN": "gan"})
+    assert reading == {"gan_median_distance": 0.6, "gan_far_share": pytest.approx(2 / 3),
+                       "gan_median_speed": 3.0}
+
+
+def test_the_fit_to_a_demonstration_is_the_share_or_the_mean_error(cartpole_demo,
+                                                                   pendulum_demo):
+    assert demo_fit(lambda states: cartpole_demo.actions.copy(), cartpole_demo) == 1.0
+    flipped = demo_fit(lambda states: 1 - cartpole_demo.actions, cartpole_demo)
+    assert flipped == 0.0
+    assert demo_fit(lambda states: pendulum_demo.actions + 0.25, pendulum_demo) == \
+        pytest.approx(0.25)
+
+
+def _scored(env_id, returns):
+    return Evaluation(env_id, 0, np.array(returns, dtype=float), np.full(len(returns), 1))
+
+
+def test_the_live_scores_are_read_and_tabulated_per_environment(cartpole_demo):
+    scores = {"CartPole-v1": {"expert": _scored("CartPole-v1", [500.0, 500.0]),
+                              "gan": _scored("CartPole-v1", [400.0, 450.0])}}
+    reading = score_reading(scores, {"CartPole-v1": lambda s: cartpole_demo.actions},
+                            {"CartPole-v1": cartpole_demo})
+    assert reading == {"live_cartpole_gan": 425.0, "live_cartpole_expert": 500.0,
+                       "live_cartpole_loss_ratio": 0.85, "live_cartpole_fit": 1.0}
+    rows, alignments = rendered(scores_table(scores, ["TRPO expert", "GAN"]))
+    assert rows == [["environment", "TRPO expert", "GAN"],
+                    ["CartPole-v1", "500.00 ± 0.00", "425.00 ± 25.00"]]
+    assert alignments == ["left", "right", "right"]

@@ -9,13 +9,18 @@ reads a record; every function takes the results it formats.
 """
 
 import csv
+import inspect
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from oneshot import gan, imitation
+from oneshot.demos import Demonstration
+from oneshot.evaluate import Evaluation
+from oneshot.policies import Policy
 from oneshot.storage.writing import atomic_path
 
 
@@ -177,6 +182,157 @@ def bench_numbers(bench: dict) -> dict[str, object]:
         numbers[f"bench-verdict-{key}"] = ("met on both environments" if not missed
                                            else "missed on " + listing(missed))
     return numbers
+
+
+def bench_sizes(bench: dict, demos: Iterable[Demonstration]) -> dict[str, int]:
+    """The sizes the appendix quotes beside a GAN benchmark report.
+
+    ``bench-batch``, the default batch of pairs; ``bench-updates``, the
+    updates of the report's budget at that batch; ``bench-weights-low`` and
+    ``-high``, the fewest and most weights of a network, G or D, at the
+    default settings on each of ``demos``' tasks.
+    """
+    demos = list(demos)
+    batch = gan.default_config(demos[0].env_id).batch_size
+    weights = [sum(p.numel() for p in network.parameters()) for demo in demos
+               for network in gan.initial_networks(gan.default_config(demo.env_id),
+                                                   imitation.prepare(demo), 0)]
+    return {"bench-batch": batch, "bench-updates": bench["samples"] // batch,
+            "bench-weights-low": min(weights), "bench-weights-high": max(weights)}
+
+
+# --- What chapter 4 reads in its live runs -------------------------------------------
+
+
+def listing_mismatches(function: Callable, quoted: Mapping[int, str], length: int) -> list[str]:
+    """Where a walk-through's line numbers miss ``function``'s listing; empty where none do.
+
+    ``quoted`` maps a line number, counted from 1 as a numbered
+    ``literalinclude`` counts, to text that line holds; ``length`` is the
+    listing's number of lines.
+    """
+    lines = inspect.getsource(function).splitlines()
+    missed = [f"line {number} lacks {text!r}" for number, text in quoted.items()
+              if number > len(lines) or text not in lines[number - 1]]
+    return missed + ([f"{len(lines)} lines, not {length}"] if len(lines) != length else [])
+
+
+def curve_reading(curves: list[dict], k: int = 0) -> dict[str, float]:
+    """What chapter 4 reads in seed ``k``'s curves of a GAN run (``GANResult.curves``).
+
+    ``d_loss_departure``, D's loss's largest distance from the equilibrium's
+    2 log 2; ``widest_departure``, either mean output's largest from 1/2; of
+    the gap ``d_expert - d_generated``, the widest (``widest_gap``), where it
+    is in millions of iterations (``widest_gap_at``) and as a share of the run
+    (``widest_gap_share``), the last (``final_gap``), and the largest
+    absolute one over the first tenth of the run (``early_gap``).
+    """
+    curve = {key: np.array([point[key][k] for point in curves])
+             for key in ("d_loss", "d_expert", "d_generated")}
+    samples = np.array([point["samples"] for point in curves])
+    gap = curve["d_expert"] - curve["d_generated"]
+    widest = int(np.argmax(gap))
+    return {"d_loss_departure": float(np.abs(curve["d_loss"] - 2 * np.log(2)).max()),
+            "widest_departure": float(max(np.abs(curve[side] - 0.5).max()
+                                          for side in ("d_expert", "d_generated"))),
+            "widest_gap": float(gap[widest]), "widest_gap_at": float(samples[widest] / 1e6),
+            "widest_gap_share": float(samples[widest] / samples[-1]),
+            "final_gap": float(gap[-1]),
+            "early_gap": float(np.abs(gap[samples <= 0.1 * samples[-1]]).max())}
+
+
+Shortcut = Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]
+"""Per discrete path, per seed, ``oneshot.gan.shortcut_measures``: the distance from
+one-hot and D's margin, per snapshot."""
+
+
+def shortcut_reading(measured: Shortcut) -> dict[str, float]:
+    """What chapter 4 reads in its shortcut figure, by the names the text quotes.
+
+    ``shortcut_margin_positive``, the share of the softmax path's snapshots
+    after the first (every seed's) where D rates the expert's pair above G's,
+    ``shortcut_margin_mean`` the margin's mean there; and how many times
+    closer to one-hot the softmax path's G ends than the Gumbel path's
+    (``shortcut_closer_than_gumbel``) and straight-through's
+    (``shortcut_closer_than_straight``), each from its seeds' mean last
+    distance.
+    """
+    final = {kind: float(np.mean([distance[-1] for distance, _ in runs]))
+             for kind, runs in measured.items()}
+    margins = np.concatenate([margin[1:] for _, margin in measured["softmax"]])
+    return {"shortcut_margin_positive": float(np.mean(margins > 0)),
+            "shortcut_margin_mean": float(margins.mean()),
+            "shortcut_closer_than_gumbel": final["gumbel"] / final["softmax"],
+            "shortcut_closer_than_straight": final["straight-through"] / final["softmax"]}
+
+
+def state_reading(visited: Mapping[str, np.ndarray], distances: Mapping[str, np.ndarray],
+                  names: Mapping[str, str], speed: int = 2, far: float = 0.5
+                  ) -> dict[str, float]:
+    """Where each policy's visited states lie, by the names a text quotes.
+
+    For each policy of ``visited``, under its prefix in ``names``
+    (``gan_...``): ``median_distance`` and ``far_share`` (farther than
+    ``far``) of its states' distances to the demonstration
+    (``oneshot.falls.distance_to_demonstration``), and ``median_speed``, the
+    median absolute value of observation column ``speed`` (Pendulum's
+    angular velocity).
+    """
+    numbers: dict[str, float] = {}
+    for name, states in visited.items():
+        prefix = names[name]
+        numbers |= {f"{prefix}_median_distance": float(np.median(distances[name])),
+                    f"{prefix}_far_share": float(np.mean(distances[name] > far)),
+                    f"{prefix}_median_speed": float(np.median(np.abs(states[:, speed])))}
+    return numbers
+
+
+def demo_fit(policy: Policy, demo: Demonstration) -> float:
+    """How closely ``policy`` acts as the expert did on the demonstration's own states.
+
+    The measure of the study's "fit to the demo" (``oneshot.lab.study``): for
+    a discrete action the share of the expert's actions it takes, for a
+    continuous one the mean absolute difference from the expert's (a torque,
+    on Pendulum's range of 4).
+    """
+    actions, expert = policy(demo.observations).reshape(-1), demo.actions.reshape(-1)
+    if demo.actions.ndim == 1:
+        return float(np.mean(actions == expert))
+    return float(np.mean(np.abs(actions - expert)))
+
+
+def score_reading(scores: Mapping[str, Mapping[str, Evaluation]],
+                  policies: Mapping[str, Policy],
+                  demos: Mapping[str, Demonstration]) -> dict[str, float]:
+    """What chapter 4 reads in the scores of its live runs, by the names it quotes.
+
+    Per environment (``live_cartpole_...``): the GAN's (``scores[env_id]["gan"]``)
+    and the expert's mean return, the GAN's loss over the expert's
+    (``loss_ratio``; for rewards that are costs, how many times as much it
+    loses), and the GAN policy's :func:`demo_fit` to the environment's
+    demonstration.
+    """
+    numbers: dict[str, float] = {}
+    for env_id, by_policy in scores.items():
+        prefix, gan_mean = f"live_{env_id.split('-')[0].lower()}_", by_policy["gan"].mean
+        numbers |= {f"{prefix}gan": gan_mean, f"{prefix}expert": by_policy["expert"].mean,
+                    f"{prefix}loss_ratio": gan_mean / by_policy["expert"].mean,
+                    f"{prefix}fit": demo_fit(policies[env_id], demos[env_id])}
+    return numbers
+
+
+def scores_table(scores: Mapping[str, Mapping[str, Evaluation]], labels: Sequence[str]) -> str:
+    """Scores as a bare Markdown table: a row per environment, a column per policy.
+
+    ``scores`` maps an environment to each policy's
+    :class:`oneshot.evaluate.Evaluation`, its mean ± standard deviation over
+    the episodes shown; ``labels`` names the policies' columns, in the order
+    of each environment's policies.
+    """
+    rows: list[list[Cell]] = [
+        [env_id, *(PlusMinus(score.mean, score.std) for score in by_policy.values())]
+        for env_id, by_policy in scores.items()]
+    return markdown_table(["environment", *labels], rows, align="l" + "r" * len(labels))
 
 
 # --- Tables 1 and 2 of a reproduction (``oneshot.lab.reproduce``) ------------------
