@@ -22,12 +22,21 @@ def test_small_multiples_draw_one_row_per_window(cartpole_demo, windows):
 import base64  # noqa: E402
 import io  # noqa: E402
 import re  # noqa: E402
+from types import SimpleNamespace  # noqa: E402
 
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from oneshot.pictures import page, render, style  # noqa: E402
-from oneshot.pictures.figures import loss_curves, plot_window, state_distribution  # noqa: E402
+from oneshot.pictures.figures import (  # noqa: E402
+    discriminator_departures,
+    discriminator_maps,
+    loss_curves,
+    plot_window,
+    shortcut_figure,
+    state_distribution,
+)
 from oneshot.policies import RandomPolicy  # noqa: E402
 
 
@@ -61,6 +70,11 @@ def _drawn(cartpole_demo) -> dict:
         "small multiples": lambda: window_small_multiples(cartpole_demo, [(10, 0), (5, 3)],
                                                           labels, "push"),
         "loss curves": lambda: loss_curves(curves, "a run"),
+        "shortcut": lambda: shortcut_figure(
+            {kind: SimpleNamespace(snapshots=[{"samples": 0}, {"samples": 400}])
+             for kind in ("straight-through", "gumbel", "softmax")},
+            {kind: [(np.array([0.3, 0.1]), np.array([0.0, 0.01]))] * 2
+             for kind in ("straight-through", "gumbel", "softmax")}),
         "state distribution": lambda: state_distribution(
             cartpole_demo, {"a": cartpole_demo.observations, "b": cartpole_demo.observations},
             (0, 2), ("x", "theta")),
@@ -108,3 +122,31 @@ def test_a_glued_figure_is_closed(monkeypatch):
     fig = plt.figure()
     page.figure("fig-x", fig)
     assert glued == {"fig-x": fig} and not plt.fignum_exists(fig.number)
+
+
+def test_the_discriminators_reading_is_its_departure_from_a_half(pendulum_demo):
+    from oneshot import gan
+
+    config = gan.default_config("Pendulum-v1", samples=200, hidden=(6, 5))
+    result = gan.train_plain(config, pendulum_demo, seed=0)
+    _, flat = gan.initial_networks(config, result.data, seed=0)
+    with torch.no_grad():  # a D that says 1/2 everywhere, then the trained one
+        for parameter in flat.parameters():
+            parameter.zero_()
+    result.snapshots = [{"discriminator": [flat.state_dict()], "samples": 0},
+                        {"discriminator": [result.discriminators[0]], "samples": 200}]
+    maps = discriminator_maps(result.snapshots, result.data, "Pendulum-v1")
+    assert [m.shape for m in maps] == [(81, 121)] * 2
+    np.testing.assert_allclose(maps[0], 0.5)
+    angle, torque = -np.pi + 2 * np.pi * 30 / 120, -2.0 + 4.0 * 50 / 80
+    at = gan.discriminator_output(result.discriminators[0], result.data, "Pendulum-v1",
+                                  np.array([[np.cos(angle), np.sin(angle), 0.0]], np.float32),
+                                  np.array([[torque]], np.float32))
+    assert maps[1][50, 30] == pytest.approx(at[0], abs=1e-6)
+    reading = discriminator_departures(result, pendulum_demo)
+    on_expert = gan.discriminator_output(result.discriminators[0], result.data,
+                                         "Pendulum-v1", pendulum_demo.observations,
+                                         pendulum_demo.actions)
+    assert reading["start"] == pytest.approx(0.0, abs=1e-7)
+    assert reading["end"] == pytest.approx(np.abs(maps[1] - 0.5).max())
+    assert reading["expert"] == pytest.approx(abs(on_expert.mean() - 0.5))

@@ -14,8 +14,9 @@ from matplotlib.figure import Figure
 
 from oneshot.demos import Demonstration
 from oneshot.evaluate import return_statistics
-from oneshot.gan import discriminator_output
+from oneshot.gan import GANResult, discriminator_output
 from oneshot.imitation import DemoTensors
+from oneshot.lab.reporting import Shortcut
 from oneshot.lab.study import Ablation
 from oneshot.pictures.render import comparison_filmstrip, sized_animation
 from oneshot.pictures.style import COLUMN, DPI, RETINA
@@ -124,6 +125,71 @@ def loss_curves(curves: list[dict], title: str) -> Figure:
     return fig
 
 
+def discriminator_maps(snapshots: list[dict], data: DemoTensors, env_id: str,
+                       velocity: float = 0.0, k: int = 0) -> list[np.ndarray]:
+    """D of seed ``k`` on Pendulum's grid of pole angle and torque at angular velocity
+    ``velocity``, one map per snapshot: what :func:`discriminator_animation` plays.
+
+    Each map has a row per torque (81, from -2 to 2) and a column per angle
+    (121, from -180 to 180 degrees).
+    """
+    grid_angle, grid_torque = np.meshgrid(np.linspace(-np.pi, np.pi, 121),
+                                          np.linspace(-2.0, 2.0, 81))
+    observations = np.stack([np.cos(grid_angle), np.sin(grid_angle),
+                             np.full_like(grid_angle, velocity)], -1).astype(np.float32)
+    actions = grid_torque[..., None].astype(np.float32)
+    return [discriminator_output(s["discriminator"][k], data, env_id, observations, actions)
+            for s in snapshots]
+
+
+def discriminator_departures(result: GANResult, demo: Demonstration, k: int = 0
+                             ) -> dict[str, float]:
+    """How far D departs from 1/2, the text's reading of :func:`discriminator_animation`.
+
+    ``start`` and ``end``, the largest departure on the animation's first and
+    last map of seed ``k`` of ``result`` (a run with snapshots); ``expert``,
+    that of D's mean over the demonstration's own pairs at the last snapshot.
+    """
+    first, last = result.snapshots[0], result.snapshots[-1]
+    maps = discriminator_maps([first, last], result.data, demo.env_id, k=k)
+    on_expert = discriminator_output(last["discriminator"][k], result.data, demo.env_id,
+                                     demo.observations, demo.actions)
+    return {"start": float(np.abs(maps[0] - 0.5).max()),
+            "end": float(np.abs(maps[1] - 0.5).max()),
+            "expert": float(abs(on_expert.mean() - 0.5))}
+
+
+def shortcut_figure(paths: dict[str, GANResult], measured: Shortcut) -> Figure:
+    """Chapter 4's shortcut: per discrete path G's distance from a one-hot action, and
+    the softmax path's D margin, per snapshot and seed (``oneshot.gan.shortcut_measures``).
+
+    ``paths`` holds each path's run (``oneshot.fast.gan.train`` with
+    snapshots), ``measured`` the measures of each of its seeds.
+    """
+    fig, (near_ax, margin_ax) = plt.subplots(2, 1, figsize=(COLUMN, 5.6), sharex=True,
+                                             layout="constrained")
+    colours = ("tab:blue", "tab:green", "tab:red")
+    for (kind, runs), colour in zip(measured.items(), colours, strict=True):
+        samples = [snapshot["samples"] for snapshot in paths[kind].snapshots]
+        for k, (distance, margin) in enumerate(runs):
+            near_ax.plot(samples, distance, color=colour, lw=1,
+                         label=kind if k == 0 else None)
+            if kind == "softmax":
+                margin_ax.plot(samples, margin, color=colour, lw=1,
+                               label="softmax path, one line a seed" if k == 0 else None)
+    margin_ax.axhline(0, color="gray", lw=0.8, ls="--", label="one-hot paths: the same input, 0")
+    near_ax.set_yscale("log")
+    near_ax.set_ylabel("median of 1 − max p(a | s)")
+    near_ax.set_title("G's distance from a one-hot action")
+    margin_ax.set_ylabel("D(expert's pair) − D(G's pair)")
+    margin_ax.set_title("D on the states where G takes the expert's action")
+    margin_ax.set_xlabel("iterations (state-action samples)")
+    margin_ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
+    for ax in (near_ax, margin_ax):
+        ax.legend()
+    return fig
+
+
 def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demonstration,
                             velocity: float = 0.0, band: float = 1.0, k: int = 0) -> str:
     """D over Pendulum's angle and torque at angular velocity ``velocity``, through training.
@@ -134,14 +200,7 @@ def discriminator_animation(snapshots: list[dict], data: DemoTensors, demo: Demo
     """
     from matplotlib import animation
 
-    angles = np.linspace(-np.pi, np.pi, 121)
-    torques = np.linspace(-2.0, 2.0, 81)
-    grid_angle, grid_torque = np.meshgrid(angles, torques)
-    observations = np.stack([np.cos(grid_angle), np.sin(grid_angle),
-                             np.full_like(grid_angle, velocity)], -1).astype(np.float32)
-    actions = grid_torque[..., None].astype(np.float32)
-    maps = [discriminator_output(s["discriminator"][k], data, demo.env_id, observations, actions)
-            for s in snapshots]
+    maps = discriminator_maps(snapshots, data, demo.env_id, velocity, k)
     demo_angle = np.arctan2(demo.observations[:, 1], demo.observations[:, 0])
     near = np.abs(demo.observations[:, 2] - velocity) <= band
 
