@@ -4,8 +4,11 @@ The experiments write records; this module turns them into what a page
 shows: Markdown tables a chapter glues under a caption of its own
 (:func:`markdown_table`), the tables a run writes beside its results
 (``table1.md`` and ``table2.md``, with their CSV twins: :func:`write_tables`),
-and the names and lists the prose quotes.  Nothing here runs an experiment or
-reads a record; every function takes the results it formats.
+and the names, lists and readings the prose quotes (chapter 4 reads its live
+runs through :func:`curve_reading`, :func:`shortcut_reading`,
+:func:`score_reading` and :func:`state_reading`).  Nothing here trains,
+evaluates or reads a record; every function takes the results it formats, and
+at most runs a given policy, or a fresh network, on a demonstration's states.
 """
 
 import csv
