@@ -11,6 +11,7 @@ every number came from and writes the tables.
 ``sweeps``          the one resumable runner of units of work, local or on Ray
 ``methods``         every method by name: train and save, load any checkpoint
 ``study``           the study behind the GAN's defaults, and the ablations
+``study_numbers``   chapter 4's tables and quoted numbers of the committed study
 ``reproduce``       Tables 1 and 2 end to end, and chapters 6 and 7's tables
 ``reporting``       Markdown tables and quoted numbers from results
 ``comparisons``     chapter 6's tables and quoted numbers setting methods side by side
