@@ -150,3 +150,12 @@ def test_the_discriminators_reading_is_its_departure_from_a_half(pendulum_demo):
     assert reading["start"] == pytest.approx(0.0, abs=1e-7)
     assert reading["end"] == pytest.approx(np.abs(maps[1] - 0.5).max())
     assert reading["expert"] == pytest.approx(abs(on_expert.mean() - 0.5))
+
+
+def test_numbers_and_tables_are_glued_each_under_its_name(monkeypatch):
+    glued = {}
+    monkeypatch.setattr("myst_nb.glue", lambda name, value, display: glued.update({name: value}))
+    page.numbers({"a": 1.5, "b": "word"})
+    page.tables({"t": "| x |\n| --- |\n| 1 |"})
+    assert glued["a"] == 1.5 and glued["b"] == "word"
+    assert glued["t"].data == "| x |\n| --- |\n| 1 |"

@@ -8,6 +8,7 @@ visible cell says what it shows, not how it is stored.  myst-nb is imported
 when a function is called, so the package runs where it is not installed.
 """
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 from matplotlib import pyplot as plt
@@ -38,6 +39,12 @@ def number(name: str, value: object) -> None:
     glue(name, value, display=False)
 
 
+def numbers(named: Mapping[str, object]) -> None:
+    """Glue every value of ``named`` under its name (:func:`number`)."""
+    for name, value in named.items():
+        number(name, value)
+
+
 def html(name: str, markup: str) -> None:
     """Glue HTML (an animation's, say) under ``name`` for the text's ``{glue:figure}``."""
     from IPython.display import HTML
@@ -52,3 +59,9 @@ def table(name: str, markdown: str) -> None:
     from myst_nb import glue
 
     glue(name, Markdown(markdown), display=False)
+
+
+def tables(named: Mapping[str, str]) -> None:
+    """Glue every Markdown table of ``named`` under its name (:func:`table`)."""
+    for name, markdown in named.items():
+        table(name, markdown)
