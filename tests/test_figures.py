@@ -108,3 +108,52 @@ def test_a_glued_figure_is_closed(monkeypatch):
     fig = plt.figure()
     page.figure("fig-x", fig)
     assert glued == {"fig-x": fig} and not plt.fignum_exists(fig.number)
+
+
+# --- chapter 3's window tables and its reading of the blocks ---------------------
+
+import dataclasses  # noqa: E402
+
+from oneshot.falls import distance_to_demonstration  # noqa: E402
+from oneshot.pictures import figures  # noqa: E402
+
+
+def test_the_window_counts_table_has_t_minus_m_plus_1_per_demonstration(
+        cartpole_demo, pendulum_demo):
+    demos = {"CartPole-v1": cartpole_demo, "Pendulum-v1": pendulum_demo}
+    lines = figures.window_counts_table(demos, (1, len(pendulum_demo))).splitlines()
+    assert lines[:2] == ["| window length $m$ | CartPole-v1 | Pendulum-v1 |",
+                         "| --- | --- | --- |"]
+    assert lines[2] == f"| 1 | {len(cartpole_demo)} | {len(pendulum_demo)} |"
+    assert lines[3].endswith(" | 1 |") and len(lines) == 4
+
+
+def test_the_order_table_has_a_row_per_seed_and_the_means():
+    table = figures.order_table({"random": [0.9, 0.8], "sequential": [0.5, 0.6]},
+                                {"random": [500.0, 400.0], "sequential": [10.0, 20.0]})
+    lines = table.splitlines()
+    assert lines[0] == ("| seed | agreement, random | agreement, sequential "
+                        "| return, random | return, sequential |")
+    assert lines[2] == "| 0 | 90.0% | 50.0% | 500.0 | 10.0 |"
+    assert lines[4] == "| mean | 85.0% | 55.0% | 450.0 | 15.0 |" and len(lines) == 5
+
+
+def test_the_block_reading_averages_the_generators_and_measures_the_ends(cartpole_demo):
+    demo = cartpole_demo
+    blocks = -(-len(demo) // 10)  # blocks of 10 steps, the last maybe shorter
+    first, second = np.full(blocks, 0.1), np.full(blocks, 0.3)
+    first[0], second[0], second[-1] = 0.5, 0.9, 0.0
+    reading = figures.block_reading({"a": [first], "b": [second]}, demo, 10)
+    assert reading["first_block_mean"] == pytest.approx(0.7)
+    assert (reading["first_block_low"], reading["first_block_high"]) == (0.5, 0.9)
+    assert reading["later_block_max"] == pytest.approx(0.2)
+    assert reading["middle_block_max"] == pytest.approx(0.2)
+    assert reading["last_block"] == pytest.approx(0.05)
+    last = 10 * (blocks - 1)
+    middle = dataclasses.replace(demo, observations=demo.observations[10:last],
+                                 actions=demo.actions[10:last],
+                                 rewards=demo.rewards[10:last])
+    assert reading["end_distance"] == pytest.approx(
+        distance_to_demonstration(demo.observations[last:], middle).mean())
+    assert reading["start_distance"] == pytest.approx(
+        distance_to_demonstration(demo.observations[:10], middle).mean())

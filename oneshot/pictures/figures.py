@@ -5,7 +5,8 @@ evaluates anything itself.  The explorers are made by
 ``oneshot.pictures.widgets.explorer``, so a saved notebook carries their pictures.
 """
 
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
@@ -14,6 +15,7 @@ from matplotlib.figure import Figure
 
 from oneshot.demos import Demonstration
 from oneshot.evaluate import return_statistics
+from oneshot.falls import distance_to_demonstration
 from oneshot.gan import discriminator_output
 from oneshot.imitation import DemoTensors
 from oneshot.lab.study import Ablation
@@ -89,6 +91,72 @@ def window_small_multiples(demo: Demonstration, windows: Sequence[tuple[int, int
     for sub_fig, (m, k) in zip(rows, windows, strict=True):
         plot_window(demo, m, k, state_labels, action_label, fig=sub_fig)
     return fig
+
+
+def _row(*cells: object) -> str:
+    return "| " + " | ".join(str(cell) for cell in cells) + " |"
+
+
+def window_counts_table(demos: Mapping[str, Demonstration], lengths: Sequence[int]) -> str:
+    """Chapter 3's table of T - m + 1 windows of each length m, a column per demonstration."""
+    rows = [_row("window length $m$", *demos), _row(*["---"] * (len(demos) + 1))]
+    rows += [_row(m, *(window_count(len(demo), m) for demo in demos.values()))
+             for m in lengths]
+    return "\n".join(rows)
+
+
+def order_table(agreements: Mapping[str, Sequence[float]],
+                returns: Mapping[str, Sequence[float]]) -> str:
+    """Chapter 3's table of the window orders: per seed, agreement with the expert and return.
+
+    ``agreements[order][k]`` is seed k's share of the demonstration's actions
+    it repeats, ``returns[order][k]`` its mean return; the last row is the
+    means over the seeds.
+    """
+    names = list(agreements)
+    rows = [_row("seed", *(f"agreement, {name}" for name in names),
+                 *(f"return, {name}" for name in names)),
+            _row(*["---"] * (2 * len(names) + 1))]
+    lines = [(str(k), [agreements[name][k] for name in names],
+              [returns[name][k] for name in names])
+             for k in range(len(agreements[names[0]]))]
+    lines.append(("mean", [float(np.mean(agreements[name])) for name in names],
+                  [float(np.mean(returns[name])) for name in names]))
+    for label, shares, means in lines:
+        rows.append(_row(label, *(f"{share:.1%}" for share in shares),
+                         *(f"{mean:.1f}" for mean in means)))
+    return "\n".join(rows)
+
+
+def block_reading(unlike: Mapping[str, Sequence[np.ndarray]], demo: Demonstration,
+                  block: int) -> dict[str, float]:
+    """Chapter 3's reading of its figure of the demonstration's blocks of ``block`` steps.
+
+    ``unlike[order]`` holds each generator's share of actions unlike the
+    expert's in each block.  Over all the generators: the first block's mean
+    share and its range, the largest mean of the later blocks, of the middle
+    ones (neither first nor last) and the last block's; and the mean distance
+    (:func:`~oneshot.falls.distance_to_demonstration`) of the first and the
+    last block's states to the middle blocks' states.
+    """
+    shares = [share for runs in unlike.values() for share in runs]
+    mean = np.mean(shares, axis=0)
+    last = block * (len(mean) - 1)
+    middle = dataclasses.replace(demo, observations=demo.observations[block:last],
+                                 actions=demo.actions[block:last],
+                                 rewards=demo.rewards[block:last])
+    return {
+        "first_block_mean": float(mean[0]),
+        "first_block_low": float(min(share[0] for share in shares)),
+        "first_block_high": float(max(share[0] for share in shares)),
+        "later_block_max": float(mean[1:].max()),
+        "middle_block_max": float(mean[1:-1].max()),
+        "last_block": float(mean[-1]),
+        "start_distance": float(
+            distance_to_demonstration(demo.observations[:block], middle).mean()),
+        "end_distance": float(
+            distance_to_demonstration(demo.observations[last:], middle).mean()),
+    }
 
 
 def loss_curves(curves: list[dict], title: str) -> Figure:
