@@ -9,7 +9,8 @@ import pytest
 import torch
 from PIL import Image
 
-from oneshot import trpo
+from oneshot import paper, trpo
+from oneshot.envs import make_env
 from oneshot.evaluate import Evaluation
 from oneshot.pictures import experts, style
 
@@ -146,3 +147,108 @@ def test_the_pendulum_angle_is_zero_upright_and_180_hanging_down():
     observations = np.array([[1.0, 0.0, 0.3], [-1.0, 1e-9, 0.0], [0.0, -1.0, 2.0]])
     assert np.allclose(experts.pendulum_degrees(observations), [0.0, 180.0, -90.0])
     assert experts.pendulum_degrees(observations[2]) == pytest.approx(-90.0)
+
+
+def test_the_settings_table_lists_the_shown_settings_by_default():
+    configs = {env_id: trpo.default_config(env_id) for env_id in experts.EXPERT_ENVS}
+    rows = experts.settings_table(configs).splitlines()
+    assert [row.split(" | ")[0] for row in rows[2:]] == [
+        f"| `{name}`" for name in experts.SHOWN_SETTINGS]
+
+
+def test_the_best_run_of_the_search_is_the_best_on_validation():
+    search = {"runs": [{"val_mean": -200.0}, {"val_mean": -150.0}, {"val_mean": -170.0}]}
+    assert experts.best_run(search) is search["runs"][1]
+
+
+def test_the_training_returns_leave_out_updates_without_an_episode():
+    curve = [{"mean_return": None}, {"mean_return": 10.0}, {"mean_return": 30.0}]
+    assert experts.training_returns(curve) == [10.0, 30.0]
+
+
+def test_the_parameter_count_adds_weights_and_biases():
+    assert experts.parameter_count(torch.nn.Linear(3, 2)) == 3 * 2 + 2
+
+
+def bench_report(cartpole_eval=500.0):
+    def row(eval_mean, target, met):
+        return {"median_steps_per_second": 9000.0, "median_env_steps_per_second": 20000.0,
+                "median_env_ratio": 0.5, "num_envs": 8, "target_env_ratio": 0.6,
+                "median_eval_mean": eval_mean, "target_eval_mean": target,
+                "target_steps_per_second": 30000, "meets_targets": met, "runs": [{}, {}, {}]}
+
+    return {"environments": {"CartPole-v1": row(cartpole_eval, 475.0, True),
+                             "Pendulum-v1": row(-150.0, -200.0, False),
+                             "Hopper-v5": row(1000.0, 3000.0, False)}}
+
+
+def test_the_trpo_bench_numbers_are_named_as_the_appendix_glues_them():
+    numbers = experts.trpo_bench_numbers(bench_report())
+    assert numbers["trpo-bench-runs"] == 3
+    assert numbers["trpo-bench-Hopper-v5-median_env_ratio"] == 0.5
+    assert numbers["trpo-bench-CartPole-v1-verdict"] == "met"
+    assert numbers["trpo-bench-Pendulum-v1-verdict"] == "missed"
+    assert numbers["trpo-bench-Pendulum-v1-eval"] == -150.0
+    assert numbers["trpo-bench-CartPole-v1-target_steps"] == 30000
+    assert "trpo-bench-Hopper-v5-eval" not in numbers  # Hopper has no shipped expert
+    assert len(numbers) == 1 + 3 * 6 + 2 * 2
+
+
+def test_the_trpo_bench_margins_are_the_experts_evaluations_above_their_targets():
+    assert experts.trpo_bench_margins(bench_report()) == {"CartPole-v1": 25.0,
+                                                          "Pendulum-v1": 50.0}
+    assert experts.trpo_bench_margins(bench_report(400.0))["CartPole-v1"] == -75.0
+
+
+def test_the_training_curve_figure_marks_the_paper_and_the_plateau():
+    steps, returns = np.arange(1, 11) * 100_000, np.linspace(-1200, -150, 10)
+    fig = experts.training_curve_figure(steps, returns, plateau=600_000)
+    curve, paper_line, plateau = fig.axes[0].get_lines()
+    assert list(curve.get_xdata()) == list(steps / 1e6)
+    assert paper_line.get_ydata()[0] == paper.TABLE1["Pendulum-v1"]["trpo"].mean
+    assert plateau.get_xdata()[0] == 0.6
+    fits_the_column(fig)
+
+
+def evaluations():
+    return {name: Evaluation("Pendulum-v1", 0, np.array(returns), np.full(3, 200))
+            for name, returns in (("planner", [-100.0, -300.0, -120.0]),
+                                  ("expert", [-110.0, -400.0, -120.0]))}
+
+
+def test_the_scores_table_sets_each_expert_beside_the_paper():
+    rows = experts.scores_table({"Pendulum-v1": evaluations()["expert"]}).splitlines()
+    assert rows[0] == "|  | this book's TRPO (100 episodes) | paper's TRPO |"
+    published = paper.TABLE1["Pendulum-v1"]["trpo"].mean
+    assert rows[2] == f"| Pendulum-v1 | -210.00 ± 134.41 | {published} |"
+
+
+def test_a_start_angle_is_the_resets_distance_from_upright():
+    observation, _ = make_env("Pendulum-v1").reset(seed=7)
+    assert experts.start_angle(7) == pytest.approx(
+        abs(experts.pendulum_degrees(observation)))
+    assert 0 <= experts.start_angle(7) <= 180
+    angles = experts.episode_start_angles(evaluations()["expert"])
+    assert list(angles) == [experts.start_angle(seed) for seed in range(3)]
+
+
+def test_the_planner_gap_is_won_where_the_start_is_far_from_upright():
+    gap = experts.planner_gap(np.array([10.0, 170.0, 30.0]), evaluations())
+    assert gap["planner_expert_gap"] == pytest.approx(110 / 3)
+    assert gap["swing_share"] == pytest.approx(100 / 110)
+    assert gap["paper_above_planner"] == pytest.approx(
+        paper.TABLE1["Pendulum-v1"]["trpo"].mean + 520 / 3)
+    fig = experts.planner_figure(np.array([10.0, 170.0, 30.0]), evaluations())
+    assert fig.axes[0].get_legend().get_texts()[-1].get_text() == "paper's TRPO (mean)"
+    fits_the_column(fig)
+
+
+def test_the_starts_figure_stacks_a_strip_per_target_angle():
+    from oneshot.policies import RandomPolicy
+
+    seeds = range(10)
+    picture = experts.starts_figure(RandomPolicy("Pendulum-v1", seed=0), seeds, (45, 135),
+                                    [0, 5])
+    assert picture.width == style.COLUMN_PX
+    one = experts.starts_figure(RandomPolicy("Pendulum-v1", seed=0), seeds, (45,), [0, 5])
+    assert picture.height == 2 * one.height

@@ -16,15 +16,34 @@ import torch
 from gymnasium import spaces
 from matplotlib.figure import Figure
 
-from oneshot import trpo
+from oneshot import paper, trpo
 from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces, make_env
 from oneshot.evaluate import Evaluation
+from oneshot.pictures.render import comparison_filmstrip
 from oneshot.pictures.style import COLUMN, width
 from oneshot.pictures.widgets import figure_png
+from oneshot.policies import Policy
 
 if TYPE_CHECKING:
     from IPython.display import Image
+
+
+EXPERT_ENVS = ("CartPole-v1", "Pendulum-v1")
+"""The tasks chapter 2 trains and ships an expert for."""
+
+SHOWN_SETTINGS = ("total_steps", "num_envs", "rollout_steps", "gamma", "gae_lambda", "max_kl",
+                  "damping", "cg_iterations", "backtrack_steps", "backtrack_ratio", "hidden",
+                  "init_log_std")
+"""The TRPO settings chapter 2's Table 2.2 lists, in its order."""
+
+STATE_LABELS = {"CartPole-v1": ["cart position $x$", r"cart velocity $\dot x$",
+                                r"pole angle $\theta$", r"pole velocity $\dot\theta$"],
+                "Pendulum-v1": [r"$\cos\theta$", r"$\sin\theta$", r"$\dot\theta$"]}
+"""The names chapter 2's figures give each component of a state."""
+
+ACTION_LABELS = {"CartPole-v1": "action (0 left, 1 right)", "Pendulum-v1": "torque $u$"}
+"""The names chapter 2's figures give the action."""
 
 
 def _row(*cells: object) -> str:
@@ -77,6 +96,12 @@ def spaces_table(
         rows.append(_row("", "$T$", "", f"{horizon} steps", ""))
         env.close()
     return "\n".join(rows)
+
+
+def cg_example() -> tuple[torch.Tensor, torch.Tensor]:
+    """Chapter 2's ``A`` and ``b`` (float64): a stretched bowl, where steepest descent zigzags."""
+    return (torch.tensor([[3.0, 1.4], [1.4, 1.0]], dtype=torch.float64),
+            torch.tensor([1.0, -0.6], dtype=torch.float64))
 
 
 def conjugate_gradient_figure(a: torch.Tensor, b: torch.Tensor, steepest_steps: int = 12,
@@ -132,7 +157,7 @@ def search_table(search: dict) -> str:
             re.findall(r"\b(" + "|".join(_SEARCHED) + r") ([\d.,]*\d)", search["base"])}
     if set(base) != set(_SEARCHED):
         raise ValueError(f"the search's base does not name {_SEARCHED}: {search['base']!r}")
-    best = max(run["val_mean"] for run in search["runs"])
+    best = best_run(search)["val_mean"]
     rows = [_row("$\\gamma$", "environment steps", "environments", "validation return"),
             _row(*["---"] * 4)]
     for run in search["runs"]:
@@ -142,6 +167,11 @@ def search_table(search: dict) -> str:
                          f"{settings['num_envs']:.0f}",
                          f"**{score}**" if run["val_mean"] == best else score))
     return "\n".join(rows)
+
+
+def best_run(search: dict) -> dict:
+    """The run of the Pendulum search (as :func:`search_table` reads it) best on validation."""
+    return max(search["runs"], key=lambda run: run["val_mean"])
 
 
 def shown_command(command: str) -> str:
@@ -154,8 +184,8 @@ def shown_command(command: str) -> str:
 
 
 def demonstrations_figure(demos: Mapping[str, Demonstration],
-                          labels: Mapping[str, Sequence[str]],
-                          action_labels: Mapping[str, str]) -> Figure:
+                          labels: Mapping[str, Sequence[str]] = STATE_LABELS,
+                          action_labels: Mapping[str, str] = ACTION_LABELS) -> Figure:
     """Chapter 2's figure of the shipped demonstrations: states on top, actions below.
 
     One column per environment, in the order of ``demos``.
@@ -220,14 +250,15 @@ def stacked(figures: Sequence[Figure]) -> "Image":
     return Image(png.getvalue(), retina=True)
 
 
-def settings_table(configs: Mapping[str, trpo.TRPOConfig], names: Sequence[str]) -> str:
+def settings_table(configs: Mapping[str, trpo.TRPOConfig],
+                   names: Sequence[str] | None = None) -> str:
     """Chapter 2's Table 2.2: the settings ``names`` of each environment's config, as Markdown.
 
     One column per environment, in the order of ``configs``; integers get
-    thousands separators.
+    thousands separators.  ``names`` defaults to :data:`SHOWN_SETTINGS`.
     """
     rows = [_row("setting", *configs), _row(*["---"] * (len(configs) + 1))]
-    for name in names:
+    for name in names or SHOWN_SETTINGS:
         values = [getattr(config, name) for config in configs.values()]
         rows.append(_row(f"`{name}`", *(f"{value:,}" if isinstance(value, int) else value
                                         for value in values)))
@@ -241,3 +272,125 @@ def pendulum_degrees(observations: np.ndarray) -> np.ndarray:
     """
     observations = np.asarray(observations)
     return np.degrees(np.arctan2(observations[..., 1], observations[..., 0]))
+
+
+def training_returns(curve: Sequence[dict]) -> list[float]:
+    """A TRPO run's mean training returns (its ``curve``), for the updates that have one.
+
+    An update in which no episode ended has no return (``None``).
+    """
+    return [point["mean_return"] for point in curve if point["mean_return"] is not None]
+
+
+def parameter_count(module: torch.nn.Module) -> int:
+    """The number of weights and biases of a network."""
+    return sum(parameter.numel() for parameter in module.parameters())
+
+
+_BENCH_FIELDS = ("median_steps_per_second", "median_env_steps_per_second", "median_env_ratio",
+                 "num_envs", "target_env_ratio")
+
+
+def trpo_bench_numbers(report: dict) -> dict[str, object]:
+    """The numbers the appendix quotes from TRPO's benchmark report, by the names it glues.
+
+    ``report`` is ``book/results/bench/trpo.json``: per environment its
+    medians, targets and verdict (``trpo-bench-ENV-FIELD``); the number of
+    runs; and for the experts' tasks the median evaluation and the target speed.
+    """
+    rows = report["environments"]
+    numbers: dict[str, object] = {"trpo-bench-runs": len(rows["CartPole-v1"]["runs"])}
+    for env_id, row in rows.items():
+        numbers |= {f"trpo-bench-{env_id}-{field}": row[field] for field in _BENCH_FIELDS}
+        numbers[f"trpo-bench-{env_id}-verdict"] = "met" if row["meets_targets"] else "missed"
+    for env_id in EXPERT_ENVS:
+        numbers[f"trpo-bench-{env_id}-eval"] = rows[env_id]["median_eval_mean"]
+        numbers[f"trpo-bench-{env_id}-target_steps"] = rows[env_id]["target_steps_per_second"]
+    return numbers
+
+
+def trpo_bench_margins(report: dict) -> dict[str, float]:
+    """Per expert task, how far the benchmark's median evaluation is above its target."""
+    rows = report["environments"]
+    return {env_id: rows[env_id]["median_eval_mean"] - rows[env_id]["target_eval_mean"]
+            for env_id in EXPERT_ENVS}
+
+
+def _paper_trpo(env_id: str) -> float:
+    return paper.TABLE1[env_id]["trpo"].mean
+
+
+def training_curve_figure(steps: np.ndarray, returns: np.ndarray, plateau: int) -> Figure:
+    """Chapter 2's Pendulum training curve, the paper's TRPO dashed and the plateau dotted.
+
+    ``plateau`` is the step from which the curve stays near its final level.
+    """
+    fig, ax = plt.subplots(figsize=(COLUMN, 3), layout="constrained")
+    ax.plot(steps / 1e6, returns, color="tab:red", lw=1)
+    published = _paper_trpo("Pendulum-v1")
+    ax.axhline(published, color="black", ls="--", lw=1, label=f"paper's TRPO, {published}")
+    ax.axvline(plateau / 1e6, color="tab:gray", ls=":", lw=1.5,
+               label="within 10% of the final level from here")
+    ax.set_xlabel("environment steps (millions)")
+    ax.set_ylabel("mean training return")
+    ax.set_ylim(-1500, 0)
+    ax.legend(loc="lower right")
+    return fig
+
+
+def scores_table(evaluations: Mapping[str, Evaluation]) -> str:
+    """Chapter 2's table of the shipped experts' test scores beside the paper's TRPO."""
+    rows = [_row("", "this book's TRPO (100 episodes)", "paper's TRPO"), _row(*["---"] * 3)]
+    rows += [_row(env_id, f"{result.mean:.2f} ± {result.std:.2f}", _paper_trpo(env_id))
+             for env_id, result in evaluations.items()]
+    return "\n".join(rows)
+
+
+def start_angle(seed: int) -> float:
+    """How far from upright (degrees, 0 to 180) Pendulum's ``reset(seed)`` puts the pole."""
+    observation, _ = make_env("Pendulum-v1").reset(seed=seed)
+    return abs(float(pendulum_degrees(observation)))
+
+
+def episode_start_angles(evaluation: Evaluation) -> np.ndarray:
+    """:func:`start_angle` of each of a Pendulum evaluation's episodes, in order."""
+    return np.array([start_angle(evaluation.seed + i) for i in range(len(evaluation.returns))])
+
+
+def planner_gap(angles: np.ndarray, evaluations: Mapping[str, Evaluation]) -> dict[str, float]:
+    """Chapter 2's comparison of the planner and the expert on the same test episodes.
+
+    ``evaluations`` has a ``"planner"`` and an ``"expert"``; ``angles`` are the
+    episodes' start angles.  Both means, the planner's lead, the share of
+    that lead won in swing-ups (a start more than 90 degrees from upright),
+    and how far the paper's TRPO is above the planner.
+    """
+    planner, expert = evaluations["planner"], evaluations["expert"]
+    gap = planner.returns - expert.returns
+    return {"expert_test_mean": expert.mean, "planner_test_mean": planner.mean,
+            "planner_expert_gap": planner.mean - expert.mean,
+            "swing_share": float(gap[angles > 90].sum() / gap.sum()),
+            "paper_above_planner": _paper_trpo("Pendulum-v1") - planner.mean}
+
+
+def planner_figure(angles: np.ndarray, evaluations: Mapping[str, Evaluation]) -> Figure:
+    """:func:`start_angle_figure` of the planner (green) and the expert (red), the paper dashed."""
+    return start_angle_figure(angles, evaluations, {"planner": "tab:green", "expert": "tab:red"},
+                              _paper_trpo("Pendulum-v1"), "paper's TRPO (mean)")
+
+
+def starts_figure(policy: Policy, seeds: Sequence[int], targets: Sequence[float],
+                  steps: Sequence[int]) -> "Image":
+    """The Pendulum policy's episodes from the seeds whose starts are nearest ``targets``.
+
+    One filmstrip of ``steps`` per target angle (degrees from upright),
+    stacked into one picture under one caption.  Chapter 2 leaves out the
+    hanging start (its demonstration's, shown already) and a start near
+    upright, which shows little but balancing.
+    """
+    angles = {seed: start_angle(seed) for seed in seeds}
+    shown = [min(seeds, key=lambda seed: abs(angles[seed] - target)) for target in targets]
+    return stacked([comparison_filmstrip("Pendulum-v1",
+                                         {f"seed {seed}, {angles[seed]:.0f}°": policy},
+                                         seed, list(steps))
+                    for seed in shown])
