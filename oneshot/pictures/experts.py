@@ -1,8 +1,10 @@
 """The figures and tables of chapters 1 and 2: the MDP's spaces, the expert and its demonstrations.
 
-Each function draws or formats what the package computed or read; none
-trains or evaluates anything itself.  Figures are at most the text column
-wide (:data:`~oneshot.pictures.style.COLUMN`).
+Each function draws or formats what the package computed or read, or
+reads off what it quotes (a reset's start angle, a report's numbers); none
+trains or scores a policy itself, and :func:`starts_figure` only plays the
+episodes it shows.  Figures are at most the text column wide
+(:data:`~oneshot.pictures.style.COLUMN`).
 """
 
 import io
