@@ -10,6 +10,7 @@ from oneshot import results_dir
 from oneshot.evaluate import Evaluation
 from oneshot.lab import comparisons, reproduce, study
 from oneshot.lab.study import Ablation, Variant
+from oneshot.pictures import comparisons as pictures
 from oneshot.pictures import style
 from oneshot.pictures.comparisons import ablation_figure, gail_curves
 
@@ -56,7 +57,8 @@ def _cells(markdown: str) -> list[list[str]]:
 
 def test_provenance_names_every_commit_and_marks_a_dirty_one(results):
     lines = comparisons.provenance(results).splitlines()
-    assert lines[0] == "full run: True; training seeds [1000, 1001]"
+    assert lines[0] == ("full run: True; training seeds 1000 to 1001; 3 test episodes from "
+                        "reset(seed=1,000) on")
     assert lines[1] == "3 units: commit 0123456789, A"
     assert lines[2] == "1 units: commit fedcba9876 (with uncommitted changes), B"
 
@@ -229,3 +231,28 @@ def test_an_ablation_figure_has_a_panel_per_environment(styled):
     alone = ablation_figure({ENV: ablation}, {ENV: rows}, {ENV: 40.0})
     assert alone.axes[0].get_title() == "window length"  # one panel: the ablation's title
     plt.close(alone)
+
+
+def test_the_returns_figure_names_every_imitators_seeds_under_their_dots(styled):
+    results = reproduce.load_results(results_dir() / "reproduction" / "results.json")
+    fig = pictures.returns_by_policy(results)
+    assert fig.get_figwidth() == pytest.approx(style.COLUMN)
+    assert [ax.get_title() for ax in fig.axes] == list(results["environments"])
+    shown = pictures.shown_seed_labels(fig)
+    # three imitators per panel, each a tick per training seed
+    assert all(shown.count(str(seed)) == 2 * 3 for seed in results["training_seeds"])
+    assert style.smallest_text(fig) >= style.SMALLEST_PT
+    plt.close(fig)
+
+
+def test_the_minutes_figure_has_the_papers_bar_and_ours_per_timed_method(styled):
+    results = reproduce.load_results(results_dir() / "reproduction" / "results.json")
+    fig = pictures.minutes_against_paper(results)
+    timed = sum(len(entry["timing"]) for entry in results["environments"].values())
+    bars = fig.axes[0].patches
+    assert len(bars) == 2 * timed
+    ours = sorted(bar.get_height() for bar in bars[timed:])
+    assert ours == sorted(timing["minutes_mean"] for entry in results["environments"].values()
+                          for timing in entry["timing"].values())
+    assert fig.get_figwidth() == pytest.approx(style.COLUMN)
+    plt.close(fig)

@@ -100,7 +100,7 @@ def test_the_reproduction_explorer_films_the_chosen_seed_from_the_chosen_start(p
 
     def expected(seed: int, reset: int) -> bytes:
         return png(render.comparison_filmstrip(
-            ENV, {"TRPO expert": policies["expert"], f"GAN, seed {seed}": learned[seed]},
+            ENV, {"TRPO\nexpert": policies["expert"], f"GAN\nseed {seed}": learned[seed]},
             reset, STEPS))
 
     assert image.value == expected(10, 0)

@@ -4,4 +4,21 @@ What turns the book's algorithms into its committed results.  Nothing here
 defines an algorithm; it names methods, schedules units of work, records where
 every number came from and writes the tables.
 
-===============  ==========================================================="""
+========================  ===================================================
+``provenance``            the machine, packages, commit and command behind a number
+``shipped``               the shipped experts and demonstrations; the committed results
+``datasets``              demonstrations as Minari datasets, read as data only (ch. 7)
+``sweeps``                the one resumable runner of units of work, local or on Ray
+``methods``               every method by name: train and save, load any checkpoint
+``study``                 the study behind the GAN's defaults, and the ablations
+``reproduce``             Tables 1 and 2 end to end, and chapters 6 and 7's tables
+``reporting``             Markdown tables and quoted numbers from results
+``reproduction_numbers``  chapter 5's tables and quoted numbers of the reproduction
+``comparisons``           chapter 6's tables and quoted numbers of every method
+``anchors``               chapter 7's table of published Hopper anchors, with its notes
+``bench``                 TRPO's speed and quality benchmarks
+``bench_gan``             the GAN's speed against the machine's limit, and quality
+``runs``                  what each command does, called without the command line
+``cli``                   ``python -m oneshot ...``: the arguments, one line per failure
+========================  ===================================================
+"""

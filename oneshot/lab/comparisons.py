@@ -30,9 +30,11 @@ STUDY_DEMOS = (2, 5, 10)
 
 
 def provenance(results: dict) -> str:
-    """Where a reproduction's numbers come from: its budget, seeds, and the commits and
-    CPUs that made its units, one line each."""
-    lines = [f"full run: {not results['quick']}; training seeds {results['training_seeds']}"]
+    """Where a reproduction's numbers come from: its budget, training seeds and test
+    episodes, and the commits and CPUs that made its units, one line each."""
+    seeds, episodes = results["training_seeds"], results["evaluation_seeds"]
+    lines = [f"full run: {not results['quick']}; training seeds {seeds[0]} to {seeds[-1]}; "
+             f"{episodes['count']} test episodes from reset(seed={episodes['first']:,}) on"]
     for made in results["made_by"]:
         dirty = " (with uncommitted changes)" if made["git_dirty"] else ""
         lines.append(f"{made['units']} units: commit {made['git_commit'][:10]}{dirty}, "

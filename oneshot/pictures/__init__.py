@@ -7,7 +7,7 @@ package computed or the book committed.
 ``render``       frames, filmstrips, animations and the episode explorer (ch. 1)
 ``experts``      chapters 1 and 2's figures and tables: the MDP, TRPO's expert
 ``figures``      the chapters' figures and explorers (chapters 3 to 7)
-``comparisons``  chapter 6's figures of methods and settings side by side
+``comparisons``  chapters 5 and 6's figures of methods and settings side by side
 ``widgets``      what every explorer is: controls redrawing a saved picture
 ``style``        the one figure style: drawn at the width shown, retina PNGs
 ``page``         what a chapter glues onto its page: figures, numbers, tables

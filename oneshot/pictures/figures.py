@@ -5,7 +5,7 @@ evaluates anything itself.  The explorers are made by
 ``oneshot.pictures.widgets.explorer``, so a saved notebook carries their pictures.
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
@@ -203,12 +203,21 @@ def state_distribution(demo: Demonstration, visited: dict[str, np.ndarray],
     return fig
 
 
+def expert_against_gan(env_id: str, expert: Policy, learned: Mapping[int, Policy],
+                       training_seed: int, start: int, steps: Sequence[int]) -> Figure:
+    """The paper's Figures 3 and 4: the expert's filmstrip (top) over the GAN's of one
+    training seed (``learned`` maps a seed to its policy), from ``reset(seed=start)``."""
+    return comparison_filmstrip(env_id, {"TRPO\nexpert": expert,
+                                         f"GAN\nseed {training_seed}": learned[training_seed]},
+                                start, steps)
+
+
 def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy],
                           start_seeds: Sequence[int], steps: Sequence[int]) -> "ipywidgets.VBox":
     """Pick a GAN training seed and a start state; redraws the Figure 3/4 layout (live Jupyter).
 
     ``learned`` maps a training seed to its policy; each view is
-    ``oneshot.pictures.render.comparison_filmstrip`` of the expert against that policy.
+    :func:`expert_against_gan` of the expert against that policy.
     """
     import ipywidgets
 
@@ -218,10 +227,7 @@ def reproduction_explorer(env_id: str, expert: Policy, learned: dict[int, Policy
                                        continuous_update=False)
 
     def view() -> Figure:
-        seed = training.value
-        return comparison_filmstrip(env_id, {"TRPO expert": expert,
-                                             f"GAN, seed {seed}": learned[seed]},
-                                    start.value, steps)
+        return expert_against_gan(env_id, expert, learned, training.value, start.value, steps)
 
     return explorer([training, start], view)
 
