@@ -6,9 +6,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from oneshot import results_dir
+from oneshot import paper, results_dir
 from oneshot.evaluate import Evaluation
 from oneshot.lab import comparisons, reproduce, study
+from oneshot.lab.reporting import listing
 from oneshot.lab.study import Ablation, Variant
 from oneshot.pictures import comparisons as pictures
 from oneshot.pictures import style
@@ -37,7 +38,8 @@ def results() -> dict:
                "bc": _row([[-120.0, -110.0, -130.0], [-120.0, -130.0, -110.0]],
                           train_minutes=0.5),
                "gail": _row([[-150.0, -150.0, -150.0], [-150.0, -150.0, -150.0]],
-                            train_minutes=9.0, env_steps=[4_000, 6_000])}
+                            train_minutes=9.0, env_steps=[4_000, 6_000],
+                            curves=[[{"mean_return": -150.0}]] * 2)}
     timing = {"trpo": {"runs": [{"iterations_per_second": 100.0},
                                 {"iterations_per_second": 300.0}]}}
     return {"quick": False, "training_seeds": [1000, 1001], "evaluation_seeds": EPISODES,
@@ -139,10 +141,17 @@ def test_the_ablation_numbers_name_each_quoted_point():
     ablations = study.ABLATIONS["CartPole-v1"]
     variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
     # every point's mean is its number in the study's order, so each quote can be traced
-    rows = [{"name": name, "mean": float(number)} for number, name in enumerate(variants)]
+    rows = [{"name": name, "mean": float(number), "seed_means": [number - 1.0, number + 1.0]}
+            for number, name in enumerate(variants)]
     mean = {row["name"]: row["mean"] for row in rows}
     by_title = {a.title: a for a in ablations}
     numbers = comparisons.ablation_numbers(rows, ablations, "cart")
+    assert (numbers["budget_base_seed_min_cart"], numbers["budget_base_seed_max_cart"]) == (
+        mean["base"] - 1, mean["base"] + 1)
+    demos_bc = [mean[v.name] for _, v in by_title["number of demonstrations"].series["BC"]]
+    assert numbers["demos_bc_worst_cart"] == min(demos_bc)
+    assert numbers["study_bc_mirror_cart"] == mean["BC + mirror image (beyond the paper)"]
+    assert not any(name.startswith("start") for name in numbers)  # CartPole's start: not run
     windows = [mean[v.name] for _, v in by_title["window length"].series["GAN"]]
     assert numbers["window_best_cart"] == max(windows)
     assert numbers["window_worst_cart"] == min(windows)
@@ -256,3 +265,63 @@ def test_the_minutes_figure_has_the_papers_bar_and_ours_per_timed_method(styled)
                           for timing in entry["timing"].values())
     assert fig.get_figwidth() == pytest.approx(style.COLUMN)
     plt.close(fig)
+
+
+def test_pendulums_start_ablation_gives_each_starts_numbers_and_its_angle():
+    ablations = study.ABLATIONS[ENV]
+    starts = comparisons.start_ablation(ENV)
+    assert starts.title == "start state of the demonstration"
+    variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
+    rows = [{"name": name, "mean": float(number), "seed_means": [float(number)]}
+            for number, name in enumerate(variants)]
+    mean = {row["name"]: row["mean"] for row in rows}
+    numbers = comparisons.ablation_numbers(rows, ablations, "pend")
+    for suffix, series in (("", "GAN"), ("_mirror", "GAN + mirror")):
+        values = [mean[v.name] for _, v in starts.series[series]]
+        assert [numbers[f"start_{seed}{suffix}"] for seed, _ in starts.series[series]] == values
+        assert numbers[f"starts{suffix}_best"] == max(values)
+        assert numbers[f"starts{suffix}_worst"] == min(values)
+    assert comparisons.pendulum_angle([1.0, 0.0, 3.0]) == 0.0  # upright
+    assert comparisons.pendulum_angle([-1.0, 1e-9, 0.0]) == pytest.approx(180.0)
+    assert comparisons.pendulum_angle([0.0, -1.0, 0.0]) == pytest.approx(-90.0)
+
+
+def test_the_closest_imitator_is_the_first_of_the_highest_and_ranked_the_lowest_first(results):
+    assert comparisons.key("CartPole-v1") == "cartpole"
+    assert comparisons.ranked(results, ENV) == ["gail", "bc", "gan"]
+    assert comparisons.closest(results, ENV) == "gan"
+    results["environments"][ENV]["methods"]["bc"]["mean"] = -105.0  # level with the GAN
+    assert comparisons.closest(results, ENV) == "gan"  # which comes first
+
+
+def test_the_quoted_numbers_add_each_methods_seeds_interval_and_gails_curves(results):
+    gail = results["environments"][ENV]["methods"]["gail"]
+    gail["curves"] = [[{"mean_return": None}, {"mean_return": -160.0}, {"mean_return": -140.0}],
+                      [{"mean_return": -130.0}, {"mean_return": -150.0}]]
+    numbers = comparisons.quoted_numbers(results, ENV, "pend")
+    assert (numbers["bc_pend_seed_min"], numbers["bc_pend_seed_max"]) == (-120.0, -120.0)
+    assert (numbers["gan_pend_ci_low"], numbers["gan_pend_ci_high"]) == (-106.0, -104.0)
+    assert (numbers["closest_pend_mean"], numbers["closest_pend_gap"]) == pytest.approx(
+        (-105.0, 0.05))
+    assert numbers["gail_steps_pend"] == 5_000
+    assert numbers["gail_peak_worst_pend"] == -140.0  # the first seed's best, the lower
+    assert numbers["paper_gan_pend"] == paper.TABLE1[ENV]["gan"].mean
+
+
+def test_the_quoted_words_name_the_closest_the_met_and_the_gans_ablation_means(results):
+    ablations = study.ABLATIONS[ENV]
+    variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
+    rows = [{"name": name, "mean": float(number)} for number, name in enumerate(variants)]
+    mean = {row["name"]: row["mean"] for row in rows}
+    labels = {"gan": "the GAN", "bc": "BC", "gail": "GAIL"}
+    words = comparisons.quoted_words(results, ENV, labels, rows, ablations)
+    assert words["best_pendulum"] == words["closest_pendulum"] == "the GAN"
+    assert words["met_pendulum"] == "the GAN"
+    budget = next(a for a in ablations if a.title == "training budget").series["GAN"]
+    assert words["budget_all_pendulum"] == listing([f"{mean[v.name]:.0f}" for _, v in budget])
+
+
+def test_behind_and_level_with_the_expert_are_shares_of_its_magnitude():
+    returns = {"trpo": -100.0, "gan": -101.0, "bc": -99.0, "gail": -120.0, "bc+mirror": -80.0}
+    assert comparisons.behind_expert(returns, 0.02) == ["gail"]
+    assert comparisons.level_with_expert(returns, 0.02) == ["gan", "bc"]

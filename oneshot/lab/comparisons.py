@@ -19,7 +19,7 @@ import numpy as np
 from oneshot import paper
 from oneshot.evaluate import Evaluation, return_statistics
 from oneshot.lab.reporting import Cell, Interval, PlusMinus, listing, markdown_table
-from oneshot.lab.study import BASE, Ablation, study_demonstration
+from oneshot.lab.study import ABLATIONS, BASE, Ablation, study_demonstration
 
 TARGETS = {"CartPole-v1": 0.05, "Pendulum-v1": 0.10}
 """Chapter 6's first target: the largest gap to the expert, as a share of the expert's
@@ -42,6 +42,23 @@ def provenance(results: dict) -> str:
     return "\n".join(lines)
 
 
+def key(env_id: str) -> str:
+    """An environment's name in a glued name: ``Pendulum-v1`` is ``pendulum``."""
+    return env_id.split("-")[0].lower()
+
+
+def start_ablation(env_id: str = "Pendulum-v1") -> Ablation:
+    """The study's ablation of the demonstration's start (its settings are reset seeds)."""
+    return next(ablation for ablation in ABLATIONS[env_id]
+                if ablation.title == "start state of the demonstration")
+
+
+def pendulum_angle(observation: Sequence[float]) -> float:
+    """A Pendulum observation's pole angle in degrees, 0 upright, from -180 to 180."""
+    cos, sin = observation[0], observation[1]
+    return float(np.degrees(np.arctan2(sin, cos)))
+
+
 def methods_of(results: dict, env_id: str) -> dict[str, dict]:
     """One environment's rows of the reproduction, by method."""
     return results["environments"][env_id]["methods"]
@@ -59,20 +76,73 @@ def meets_target(results: dict, env_id: str, method: str) -> bool:
     return gap(results, env_id, method) <= TARGETS[env_id]
 
 
+def ranked(results: dict, env_id: str) -> list[str]:
+    """One environment's imitators (every method but the expert), lowest mean return first."""
+    rows = methods_of(results, env_id)
+    return sorted((m for m in rows if m != "trpo"), key=lambda m: rows[m]["mean"])
+
+
+def closest(results: dict, env_id: str) -> str:
+    """The imitator with the highest mean return in one environment; of several level
+    with it, the first in the results' order of methods."""
+    rows = methods_of(results, env_id)
+    return max((m for m in rows if m != "trpo"), key=lambda m: rows[m]["mean"])
+
+
 def quoted_numbers(results: dict, env_id: str, key: str) -> dict[str, float]:
     """The numbers of one environment's Table 1 that chapter 6's text quotes, by the names
     its sentences use: the expert's mean (``expert_KEY``), the first target's bound
-    (``target_KEY``), and each method's mean, gap and seeds' spread (``gan_mirror_KEY``,
-    ``gan_mirror_KEY_gap``, ``gan_mirror_KEY_std_seeds``; a ``+`` is written ``_``)."""
+    (``target_KEY``), the paper's GAN's mean (``paper_gan_KEY``), each method's mean, gap,
+    seeds' spread, lowest and highest seed and interval (``gan_mirror_KEY``, and with
+    ``_gap``, ``_std_seeds``, ``_seed_min``, ``_seed_max``, ``_ci_low``, ``_ci_high``; a
+    ``+`` is written ``_``), the mean and gap of the imitator closest to the expert
+    (``closest_KEY_mean``, ``_gap``), and GAIL's environment steps per seed, lowest and
+    highest seed (``gail_steps_KEY``, ``gail_seed_min_KEY``, ``gail_seed_max_KEY``) and
+    the lowest over its seeds of the highest training return each logged
+    (``gail_peak_worst_KEY``)."""
     rows = methods_of(results, env_id)
     expert = rows["trpo"]["mean"]
+    nearest = closest(results, env_id)
     numbers = {f"expert_{key}": expert,
-               f"target_{key}": expert - TARGETS[env_id] * abs(expert)}
+               f"target_{key}": expert - TARGETS[env_id] * abs(expert),
+               f"paper_gan_{key}": paper.TABLE1[env_id]["gan"].mean,
+               f"closest_{key}_mean": rows[nearest]["mean"],
+               f"closest_{key}_gap": gap(results, env_id, nearest)}
     for method, row in rows.items():
         name = f"{method.replace('+', '_')}_{key}"
         numbers |= {name: row["mean"], f"{name}_gap": gap(results, env_id, method),
-                    f"{name}_std_seeds": row["std_seeds"]}
+                    f"{name}_std_seeds": row["std_seeds"],
+                    f"{name}_seed_min": min(row["seed_means"]),
+                    f"{name}_seed_max": max(row["seed_means"]),
+                    f"{name}_ci_low": row["ci95"][0], f"{name}_ci_high": row["ci95"][1]}
+    if "gail" in rows:
+        gail = rows["gail"]
+        peaks = [max(c["mean_return"] for c in curve if c["mean_return"] is not None)
+                 for curve in gail["curves"]]
+        numbers |= {f"gail_steps_{key}": int(np.mean(gail["env_steps"])),
+                    f"gail_seed_min_{key}": min(gail["seed_means"]),
+                    f"gail_seed_max_{key}": max(gail["seed_means"]),
+                    f"gail_peak_worst_{key}": min(peaks)}
     return numbers
+
+
+def quoted_words(results: dict, env_id: str, labels: Mapping[str, str],
+                 rows: Sequence[dict], ablations: Sequence[Ablation]) -> dict[str, str]:
+    """The names and lists of one environment that chapter 6's text quotes (as Markdown),
+    by name: the imitator closest to the expert (:func:`closest`; ``best_KEY``, also
+    ``closest_KEY``), the methods that meet the first target (``met_KEY``), and the GAN's
+    mean returns along the numbers of demonstrations and the budgets
+    (``demos_gan_all_KEY``, ``budget_all_KEY``).
+    ``rows`` are the study's rows of the environment, ``ablations`` its ablations."""
+    nearest = labels[closest(results, env_id)]
+    words = {f"best_{key(env_id)}": nearest, f"closest_{key(env_id)}": nearest,
+             f"met_{key(env_id)}": met_by(results, env_id, labels)}
+    by_title = {ablation.title: ablation for ablation in ablations}
+    for title, name in (("number of demonstrations", "demos_gan_all"),
+                        ("training budget", "budget_all")):
+        means = ablation_means(rows, by_title[title])["GAN"].values()
+        words[f"{name}_{key(env_id)}"] = listing([f"{mean:.0f}" for mean in means])
+    return words
 
 
 def met_by(results: dict, env_id: str, labels: Mapping[str, str]) -> str:
@@ -153,13 +223,26 @@ def ablation_numbers(rows: Sequence[dict], ablations: Sequence[Ablation], key: s
     window length, each series' mean at every number of demonstrations, the GAN's best
     and worst below and beyond the base's budget, and each series with and without the
     mirror image.  ``ablations`` are the environment's :data:`~oneshot.lab.study.ABLATIONS`.
+
+    Also the lowest and highest seed of the base configuration
+    (``budget_base_seed_min_KEY``, ``_max_``), each series' worst mean over the numbers of
+    demonstrations (``demos_bc_worst_KEY``), the study's score of BC with the mirror image
+    where it was run (``study_bc_mirror_KEY``), and, where the demonstration's start was
+    ablated, each start's mean with and without the mirror image and their best and worst
+    (``start_416``, ``start_416_mirror``, ``starts_best``, ``starts_mirror_worst``).
     """
+    by_name = {row["name"]: row for row in rows}
+    base = by_name["base"]["seed_means"]
+    numbers = {f"budget_base_seed_min_{key}": min(base), f"budget_base_seed_max_{key}": max(base)}
+    if "BC + mirror image (beyond the paper)" in by_name:
+        numbers[f"study_bc_mirror_{key}"] = by_name["BC + mirror image (beyond the paper)"]["mean"]
     means = {ablation.title: ablation_means(rows, ablation) for ablation in ablations}
     window = means["window length"]["GAN"].values()
-    numbers = {f"window_best_{key}": max(window), f"window_worst_{key}": min(window)}
+    numbers |= {f"window_best_{key}": max(window), f"window_worst_{key}": min(window)}
     for series, points in means["number of demonstrations"].items():
         numbers |= {f"demos_{series.lower()}_{count}_{key}": mean
                     for count, mean in points.items()}
+        numbers[f"demos_{series.lower()}_worst_{key}"] = min(points.values())
     budget = means["training budget"]["GAN"]
     for side, chosen in (("below", [m for s, m in budget.items() if s < BASE["samples"]]),
                          ("beyond", [m for s, m in budget.items() if s > BASE["samples"]])):
@@ -168,6 +251,12 @@ def ablation_numbers(rows: Sequence[dict], ablations: Sequence[Ablation], key: s
     for series, points in means["symmetry"].items():
         numbers |= {f"symmetry_{series.lower()}_{key}": points["+ mirror image"],
                     f"symmetry_{series.lower()}_plain_{key}": points["demonstration"]}
+    starts = means.get("start state of the demonstration", {})
+    for suffix, series in (("", "GAN"), ("_mirror", "GAN + mirror")):
+        if series in starts:
+            numbers |= {f"start_{seed}{suffix}": mean for seed, mean in starts[series].items()}
+            numbers |= {f"starts{suffix}_best": max(starts[series].values()),
+                        f"starts{suffix}_worst": min(starts[series].values())}
     return numbers
 
 
@@ -202,9 +291,9 @@ def starts_table(rows: Sequence[dict], starts: Ablation) -> str:
     for points in zip(*starts.series.values(), strict=True):
         seed, first = points[0]
         demo = study_demonstration("Pendulum-v1", first.demo_seed)
-        cos, sin, velocity = demo.observations[0]
-        table.append([f"reset(seed={seed})", f"{np.degrees(np.arctan2(sin, cos)):.0f}°",
-                      float(velocity), demo.total_return,
+        start = demo.observations[0]
+        table.append([f"reset(seed={seed})", f"{pendulum_angle(start):.0f}°", float(start[2]),
+                      demo.total_return,
                       *(by_name[variant.name]["mean"] for _, variant in points)])
     return markdown_table(["demonstration", "start angle", "start velocity", "demo return",
                            *starts.series], table,
@@ -259,3 +348,18 @@ def training_return_over(curves: Sequence[Sequence[dict]], low: float, high: flo
             raise ValueError(f"no return was logged between {low:.0%} and {high:.0%} of a run")
         means.append(np.mean(inside))
     return float(np.mean(means))
+
+
+def behind_expert(returns: Mapping[str, float], share: float) -> list[str]:
+    """The methods whose return (of :func:`episode_returns`) falls below the expert's by
+    more than ``share`` of the expert's magnitude."""
+    expert = returns["trpo"]
+    return [m for m, value in returns.items() if value < expert - share * abs(expert)]
+
+
+def level_with_expert(returns: Mapping[str, float], share: float) -> list[str]:
+    """The methods (the expert excluded) whose return is within ``share`` of the expert's
+    magnitude of the expert's, above or below."""
+    expert = returns["trpo"]
+    return [m for m, value in returns.items()
+            if m != "trpo" and abs(value - expert) < share * abs(expert)]

@@ -8,8 +8,9 @@ and says: Table 1 beside the paper, one table per environment, and the
 numbers its sentences quote, each under the name the text reads, so that the
 chapter glues them in a loop and its checks assert on the same numbers.
 An environment's ``KEY`` in a name is its first word, lower case
-(``pendulum``).  Nothing here trains or plays a policy: the random policy's
-episodes are played by the caller and passed in.
+(``pendulum``; :func:`oneshot.lab.comparisons.key`).  Nothing here trains or
+plays a policy: the random policy's episodes are played by the caller and
+passed in.
 """
 
 from collections.abc import Iterable, Mapping, Sequence
@@ -21,6 +22,7 @@ from oneshot import paper, trpo
 from oneshot.demos import Demonstration
 from oneshot.evaluate import Evaluation, return_statistics
 from oneshot.lab import reporting, study
+from oneshot.lab.comparisons import key, start_ablation
 from oneshot.lab.reproduce import PAPER_METHODS, Budget
 from oneshot.policies import Policy
 
@@ -30,11 +32,6 @@ SHORT_LABELS = {"trpo": "TRPO expert", "gan-literal": "GAN, literal", "gan": "GA
 
 READINGS = ("gan-literal", "gan")
 """The two readings of the paper's GAN: its loss taken literally, and as chosen on validation."""
-
-
-def key(env_id: str) -> str:
-    """An environment's name in a glued name: ``Pendulum-v1`` is ``pendulum``."""
-    return env_id.split("-")[0].lower()
 
 
 def table1_tables(results: dict, randoms: Mapping[str, Evaluation]) -> dict[str, str]:
@@ -122,9 +119,8 @@ def study_numbers(results: dict, folder: Path) -> dict[str, object]:
         numbers[f"study_choice_name_{key(env_id)}"] = chosen.name
     rows, start_rows = defaults["Pendulum-v1"], ablations["Pendulum-v1"]
     settings = [_row(rows, variant.name)["mean"] for variant in study.candidates("Pendulum-v1")]
-    start_study = next(a for a in study.ABLATIONS["Pendulum-v1"]
-                       if a.title == "start state of the demonstration")
-    starts = [_row(start_rows, variant.name)["mean"] for _, variant in start_study.series["GAN"]]
+    starts = [_row(start_rows, variant.name)["mean"]
+              for _, variant in start_ablation("Pendulum-v1").series["GAN"]]
     methods = results["environments"]["Pendulum-v1"]["methods"]
     return numbers | {
         "study_settings_best": max(settings), "study_settings_worst": min(settings),
