@@ -39,7 +39,8 @@ def results() -> dict:
                           train_minutes=0.5),
                "gail": _row([[-150.0, -150.0, -150.0], [-150.0, -150.0, -150.0]],
                             train_minutes=9.0, env_steps=[4_000, 6_000],
-                            curves=[[{"mean_return": -150.0}]] * 2)}
+                            curves=[[{"mean_return": -150.0, "steps": s}
+                                     for s in (1, 2, 3, 4)]] * 2)}
     timing = {"trpo": {"runs": [{"iterations_per_second": 100.0},
                                 {"iterations_per_second": 300.0}]}}
     return {"quick": False, "training_seeds": [1000, 1001], "evaluation_seeds": EPISODES,
@@ -296,8 +297,9 @@ def test_the_closest_imitator_is_the_first_of_the_highest_and_ranked_the_lowest_
 
 def test_the_quoted_numbers_add_each_methods_seeds_interval_and_gails_curves(results):
     gail = results["environments"][ENV]["methods"]["gail"]
-    gail["curves"] = [[{"mean_return": None}, {"mean_return": -160.0}, {"mean_return": -140.0}],
-                      [{"mean_return": -130.0}, {"mean_return": -150.0}]]
+    gail["curves"] = [[{"mean_return": r, "steps": s}
+                       for r, s in ((None, 1), (-160.0, 3), (-140.0, 4))],
+                      [{"mean_return": r, "steps": s} for r, s in ((-130.0, 3), (-150.0, 4))]]
     numbers = comparisons.quoted_numbers(results, ENV, "pend")
     assert (numbers["bc_pend_seed_min"], numbers["bc_pend_seed_max"]) == (-120.0, -120.0)
     assert (numbers["gan_pend_ci_low"], numbers["gan_pend_ci_high"]) == (-106.0, -104.0)
@@ -306,6 +308,9 @@ def test_the_quoted_numbers_add_each_methods_seeds_interval_and_gails_curves(res
     assert numbers["gail_steps_pend"] == 5_000
     assert numbers["gail_peak_worst_pend"] == -140.0  # the first seed's best, the lower
     assert numbers["paper_gan_pend"] == paper.TABLE1[ENV]["gan"].mean
+    # the third quarter of each run is its step 3, the fourth its step 4
+    assert numbers["gail_third_quarter_pend"] == pytest.approx((-160.0 - 130.0) / 2)
+    assert numbers["gail_fourth_quarter_pend"] == pytest.approx((-140.0 - 150.0) / 2)
 
 
 def test_the_quoted_words_name_the_closest_the_met_and_the_gans_ablation_means(results):
@@ -325,3 +330,35 @@ def test_behind_and_level_with_the_expert_are_shares_of_its_magnitude():
     returns = {"trpo": -100.0, "gan": -101.0, "bc": -99.0, "gail": -120.0, "bc+mirror": -80.0}
     assert comparisons.behind_expert(returns, 0.02) == ["gail"]
     assert comparisons.level_with_expert(returns, 0.02) == ["gan", "bc"]
+
+
+def test_every_ablation_table_is_glued_under_its_environments_name():
+    rows = study.load_study(results_dir() / "study", part="ablations")
+    both = {env_id: rows[env_id] for env_id in ("CartPole-v1", ENV)}
+    tables = comparisons.ablation_tables(both)
+    assert list(tables) == ["tab-beyond-ablations-cartpole", "tab-beyond-ablations-pendulum"]
+    assert tables["tab-beyond-ablations-pendulum"] == comparisons.ablation_table(
+        rows[ENV], study.ABLATIONS[ENV])
+
+
+def test_every_methods_filmstrip_names_a_row_per_method_under_the_expert(styled, monkeypatch):
+    drawn = {}
+
+    def filmstrip(env_id, shown, start, steps):
+        drawn.update(env_id=env_id, rows=list(shown), start=start, steps=steps)
+        return "figure"
+
+    monkeypatch.setattr(pictures, "comparison_filmstrip", filmstrip)
+    choices = {("GAN", "demonstration"): "gan", ("GAN", "+ mirror image"): "gan+mirror",
+               ("BC", "demonstration"): "bc"}
+    assert pictures.every_method_filmstrip(ENV, "expert", choices, 7, [0, 5]) == "figure"
+    assert drawn == {"env_id": ENV, "rows": ["TRPO\nexpert", "GAN", "GAN\n+ mirror", "BC"],
+                     "start": 7, "steps": [0, 5]}
+
+
+def test_a_hard_starts_numbers_are_every_methods_return_from_it(results):
+    numbers = comparisons.hard_start_numbers(results, ENV, 1_001, "gan")
+    assert numbers["hard_pendulum"] == 1_001
+    assert numbers["hard_trpo_pendulum"] == numbers["hard_expert_pendulum"] == -100.0
+    assert numbers["hard_gan_pendulum"] == numbers["hard_best_pendulum"] == -104.0
+    assert numbers["hard_bc_pendulum"] == -110.0

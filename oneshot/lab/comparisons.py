@@ -97,9 +97,11 @@ def quoted_numbers(results: dict, env_id: str, key: str) -> dict[str, float]:
     ``_gap``, ``_std_seeds``, ``_seed_min``, ``_seed_max``, ``_ci_low``, ``_ci_high``; a
     ``+`` is written ``_``), the mean and gap of the imitator closest to the expert
     (``closest_KEY_mean``, ``_gap``), and GAIL's environment steps per seed, lowest and
-    highest seed (``gail_steps_KEY``, ``gail_seed_min_KEY``, ``gail_seed_max_KEY``) and
-    the lowest over its seeds of the highest training return each logged
-    (``gail_peak_worst_KEY``)."""
+    highest seed (``gail_steps_KEY``, ``gail_seed_min_KEY``, ``gail_seed_max_KEY``), the
+    lowest over its seeds of the highest training return each logged
+    (``gail_peak_worst_KEY``), and its training return over the third and the fourth
+    quarter of its runs (``gail_third_quarter_KEY``, ``gail_fourth_quarter_KEY``;
+    :func:`training_return_over`)."""
     rows = methods_of(results, env_id)
     expert = rows["trpo"]["mean"]
     nearest = closest(results, env_id)
@@ -122,7 +124,9 @@ def quoted_numbers(results: dict, env_id: str, key: str) -> dict[str, float]:
         numbers |= {f"gail_steps_{key}": int(np.mean(gail["env_steps"])),
                     f"gail_seed_min_{key}": min(gail["seed_means"]),
                     f"gail_seed_max_{key}": max(gail["seed_means"]),
-                    f"gail_peak_worst_{key}": min(peaks)}
+                    f"gail_peak_worst_{key}": min(peaks),
+                    f"gail_third_quarter_{key}": training_return_over(gail["curves"], 0.5, 0.75),
+                    f"gail_fourth_quarter_{key}": training_return_over(gail["curves"], 0.75, 1.0)}
     return numbers
 
 
@@ -260,6 +264,14 @@ def ablation_numbers(rows: Sequence[dict], ablations: Sequence[Ablation], key: s
     return numbers
 
 
+def ablation_tables(rows: Mapping[str, Sequence[dict]]) -> dict[str, str]:
+    """Every environment's :func:`ablation_table` by glued name, ``tab-beyond-ablations-KEY``;
+    ``rows`` are the study's ablation rows by environment, each of
+    :data:`~oneshot.lab.study.ABLATIONS`."""
+    return {f"tab-beyond-ablations-{key(env_id)}": ablation_table(env_rows, ABLATIONS[env_id])
+            for env_id, env_rows in rows.items()}
+
+
 def ablation_table(rows: Sequence[dict], ablations: Sequence[Ablation]) -> str:
     """Every point of one environment's ablations: the mean over seeds, the seeds' spread,
     the 95% bootstrap interval, and the training minutes of all seeds."""
@@ -330,6 +342,20 @@ def episode_returns(results: dict, env_id: str, start: int, seed_index: int = 0
                          f"from {first}")
     return {method: float(row["returns"][0 if method == "trpo" else seed_index][start - first])
             for method, row in methods_of(results, env_id).items()}
+
+
+def hard_start_numbers(results: dict, env_id: str, start: int, best: str
+                       ) -> dict[str, float]:
+    """What chapter 6 quotes of one environment's hard start, ``reset(seed=start)``: the
+    seed (``hard_KEY``), every method's return from it (``hard_METHOD_KEY``, a ``+``
+    written ``_``; :func:`episode_returns`), and the expert's and the ``best`` method's
+    again under the names of its players (``hard_expert_KEY``, ``hard_best_KEY``)."""
+    returns = episode_returns(results, env_id, start)
+    numbers: dict[str, float] = {f"hard_{key(env_id)}": start}
+    numbers |= {f"hard_{method.replace('+', '_')}_{key(env_id)}": value
+                for method, value in returns.items()}
+    return numbers | {f"hard_expert_{key(env_id)}": returns["trpo"],
+                      f"hard_best_{key(env_id)}": returns[best]}
 
 
 def training_return_over(curves: Sequence[Sequence[dict]], low: float, high: float) -> float:

@@ -2,8 +2,9 @@
 
 Each is the text column wide (``oneshot.pictures.style``) and draws records
 the package computed: a reproduction's test returns and training minutes
-beside the paper's (chapter 5), its GAIL curves, and the ablations of the
-study, one panel per environment (:func:`oneshot.pictures.figures.ablation_plot`).
+beside the paper's (chapter 5), its GAIL curves, every method's filmstrip
+from one start, and the ablations of the study, one panel per environment
+(:func:`oneshot.pictures.figures.ablation_plot`).
 """
 
 from collections.abc import Mapping, Sequence
@@ -17,7 +18,9 @@ from oneshot import paper
 from oneshot.lab.reproduce import PAPER_METHODS
 from oneshot.lab.study import Ablation
 from oneshot.pictures.figures import ablation_plot
+from oneshot.pictures.render import comparison_filmstrip
 from oneshot.pictures.style import COLUMN
+from oneshot.policies import Policy
 
 
 def gail_curves(results: dict, envs: Sequence[str]) -> Figure:
@@ -144,3 +147,18 @@ def minutes_against_paper(results: dict) -> Figure:
     ax.set_ylabel("minutes for $10^7$ iterations")
     ax.legend()
     return fig
+
+
+def every_method_filmstrip(env_id: str, expert: Policy,
+                           choices: Mapping[tuple[str, str], Policy], start: int,
+                           steps: Sequence[int]) -> Figure:
+    """The expert's filmstrip (top) over every method's from ``reset(seed=start)``.
+
+    ``choices`` maps a method and its data (``"demonstration"`` or the mirror image added)
+    to its policy, as :func:`oneshot.pictures.figures.policy_explorer` takes them; a row
+    is named by the method, and ``+ mirror`` under it where the mirror image was added.
+    """
+    shown = {"TRPO\nexpert": expert}
+    for (method, data), policy in choices.items():
+        shown[method if data == "demonstration" else f"{method}\n+ mirror"] = policy
+    return comparison_filmstrip(env_id, shown, start, steps)
