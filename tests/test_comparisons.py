@@ -362,3 +362,19 @@ def test_a_hard_starts_numbers_are_every_methods_return_from_it(results):
     assert numbers["hard_trpo_pendulum"] == numbers["hard_expert_pendulum"] == -100.0
     assert numbers["hard_gan_pendulum"] == numbers["hard_best_pendulum"] == -104.0
     assert numbers["hard_bc_pendulum"] == -110.0
+
+
+def test_the_chapters_numbers_and_words_are_each_environments_by_name():
+    results = reproduce.load_results(results_dir() / "reproduction" / "results.json")
+    rows = study.load_study(results_dir() / "study", part="ablations")
+    envs = ("CartPole-v1", ENV)
+    numbers = comparisons.chapter_numbers(results, rows, envs)
+    for env_id in envs:
+        key = comparisons.key(env_id)
+        assert comparisons.quoted_numbers(results, env_id, key).items() <= numbers.items()
+        assert comparisons.ablation_numbers(rows[env_id], study.ABLATIONS[env_id],
+                                            key).items() <= numbers.items()
+    assert not any(name.endswith("_hopper") for name in numbers)  # only the envs asked for
+    words = comparisons.chapter_words(results, rows, envs, reproduce.LABELS)
+    assert set(words) == {f"{name}_{comparisons.key(e)}" for e in envs for name in
+                          ("best", "closest", "met", "demos_gan_all", "budget_all")}

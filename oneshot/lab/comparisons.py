@@ -210,6 +210,26 @@ def costs_table(results: dict, env_id: str, labels: Mapping[str, str],
                            "mean return"], table, precision=[0, 0, 2, 1], align="lrrr")
 
 
+def chapter_numbers(results: dict, rows: Mapping[str, Sequence[dict]], envs: Sequence[str]
+                    ) -> dict[str, float]:
+    """Every number chapter 6 quotes from a reproduction and the study's ablations in the
+    environments ``envs``, by name: each one's :func:`quoted_numbers` and
+    :func:`ablation_numbers` (``rows`` are the ablations' rows by environment)."""
+    numbers: dict[str, float] = {}
+    for env_id in envs:
+        numbers |= quoted_numbers(results, env_id, key(env_id))
+        numbers |= ablation_numbers(rows[env_id], ABLATIONS[env_id], key(env_id))
+    return numbers
+
+
+def chapter_words(results: dict, rows: Mapping[str, Sequence[dict]], envs: Sequence[str],
+                  labels: Mapping[str, str]) -> dict[str, str]:
+    """Every name and list chapter 6 quotes in the environments ``envs``, by name: each
+    one's :func:`quoted_words` (``rows`` are the ablations' rows by environment)."""
+    return {name: words for env_id in envs for name, words in
+            quoted_words(results, env_id, labels, rows[env_id], ABLATIONS[env_id]).items()}
+
+
 def ablation_means(rows: Sequence[dict], ablation: Ablation) -> dict[str, dict]:
     """Per series of ``ablation``, the mean return at each of its settings.
 
