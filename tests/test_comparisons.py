@@ -290,6 +290,7 @@ def test_pendulums_start_ablation_gives_each_starts_numbers_and_its_angle():
 def test_the_closest_imitator_is_the_first_of_the_highest_and_ranked_the_lowest_first(results):
     assert comparisons.key("CartPole-v1") == "cartpole"
     assert comparisons.ranked(results, ENV) == ["gail", "bc", "gan"]
+    assert comparisons.ranked(results, ENV, expert=True) == ["gail", "bc", "gan", "trpo"]
     assert comparisons.closest(results, ENV) == "gan"
     results["environments"][ENV]["methods"]["bc"]["mean"] = -105.0  # level with the GAN
     assert comparisons.closest(results, ENV) == "gan"  # which comes first

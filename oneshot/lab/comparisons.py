@@ -76,10 +76,11 @@ def meets_target(results: dict, env_id: str, method: str) -> bool:
     return gap(results, env_id, method) <= TARGETS[env_id]
 
 
-def ranked(results: dict, env_id: str) -> list[str]:
-    """One environment's imitators (every method but the expert), lowest mean return first."""
+def ranked(results: dict, env_id: str, expert: bool = False) -> list[str]:
+    """One environment's imitators (every method but the expert, unless ``expert``),
+    lowest mean return first."""
     rows = methods_of(results, env_id)
-    return sorted((m for m in rows if m != "trpo"), key=lambda m: rows[m]["mean"])
+    return sorted((m for m in rows if expert or m != "trpo"), key=lambda m: rows[m]["mean"])
 
 
 def closest(results: dict, env_id: str) -> str:
