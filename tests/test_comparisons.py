@@ -6,10 +6,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from oneshot import results_dir
+from oneshot import paper, results_dir
 from oneshot.evaluate import Evaluation
 from oneshot.lab import comparisons, reproduce, study
+from oneshot.lab.reporting import listing
 from oneshot.lab.study import Ablation, Variant
+from oneshot.pictures import comparisons as pictures
 from oneshot.pictures import style
 from oneshot.pictures.comparisons import ablation_figure, gail_curves
 
@@ -36,7 +38,9 @@ def results() -> dict:
                "bc": _row([[-120.0, -110.0, -130.0], [-120.0, -130.0, -110.0]],
                           train_minutes=0.5),
                "gail": _row([[-150.0, -150.0, -150.0], [-150.0, -150.0, -150.0]],
-                            train_minutes=9.0, env_steps=[4_000, 6_000])}
+                            train_minutes=9.0, env_steps=[4_000, 6_000],
+                            curves=[[{"mean_return": -150.0, "steps": s}
+                                     for s in (1, 2, 3, 4)]] * 2)}
     timing = {"trpo": {"runs": [{"iterations_per_second": 100.0},
                                 {"iterations_per_second": 300.0}]}}
     return {"quick": False, "training_seeds": [1000, 1001], "evaluation_seeds": EPISODES,
@@ -56,7 +60,8 @@ def _cells(markdown: str) -> list[list[str]]:
 
 def test_provenance_names_every_commit_and_marks_a_dirty_one(results):
     lines = comparisons.provenance(results).splitlines()
-    assert lines[0] == "full run: True; training seeds [1000, 1001]"
+    assert lines[0] == ("full run: True; training seeds 1000 to 1001; 3 test episodes from "
+                        "reset(seed=1,000) on")
     assert lines[1] == "3 units: commit 0123456789, A"
     assert lines[2] == "1 units: commit fedcba9876 (with uncommitted changes), B"
 
@@ -137,10 +142,17 @@ def test_the_ablation_numbers_name_each_quoted_point():
     ablations = study.ABLATIONS["CartPole-v1"]
     variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
     # every point's mean is its number in the study's order, so each quote can be traced
-    rows = [{"name": name, "mean": float(number)} for number, name in enumerate(variants)]
+    rows = [{"name": name, "mean": float(number), "seed_means": [number - 1.0, number + 1.0]}
+            for number, name in enumerate(variants)]
     mean = {row["name"]: row["mean"] for row in rows}
     by_title = {a.title: a for a in ablations}
     numbers = comparisons.ablation_numbers(rows, ablations, "cart")
+    assert (numbers["budget_base_seed_min_cart"], numbers["budget_base_seed_max_cart"]) == (
+        mean["base"] - 1, mean["base"] + 1)
+    demos_bc = [mean[v.name] for _, v in by_title["number of demonstrations"].series["BC"]]
+    assert numbers["demos_bc_worst_cart"] == min(demos_bc)
+    assert numbers["study_bc_mirror_cart"] == mean["BC + mirror image (beyond the paper)"]
+    assert not any(name.startswith("start") for name in numbers)  # CartPole's start: not run
     windows = [mean[v.name] for _, v in by_title["window length"].series["GAN"]]
     assert numbers["window_best_cart"] == max(windows)
     assert numbers["window_worst_cart"] == min(windows)
@@ -229,3 +241,141 @@ def test_an_ablation_figure_has_a_panel_per_environment(styled):
     alone = ablation_figure({ENV: ablation}, {ENV: rows}, {ENV: 40.0})
     assert alone.axes[0].get_title() == "window length"  # one panel: the ablation's title
     plt.close(alone)
+
+
+def test_the_returns_figure_names_every_imitators_seeds_under_their_dots(styled):
+    results = reproduce.load_results(results_dir() / "reproduction" / "results.json")
+    fig = pictures.returns_by_policy(results)
+    assert fig.get_figwidth() == pytest.approx(style.COLUMN)
+    assert [ax.get_title() for ax in fig.axes] == list(results["environments"])
+    shown = pictures.shown_seed_labels(fig)
+    # three imitators per panel, each a tick per training seed
+    assert all(shown.count(str(seed)) == 2 * 3 for seed in results["training_seeds"])
+    assert style.smallest_text(fig) >= style.SMALLEST_PT
+    plt.close(fig)
+
+
+def test_the_minutes_figure_has_the_papers_bar_and_ours_per_timed_method(styled):
+    results = reproduce.load_results(results_dir() / "reproduction" / "results.json")
+    fig = pictures.minutes_against_paper(results)
+    timed = sum(len(entry["timing"]) for entry in results["environments"].values())
+    bars = fig.axes[0].patches
+    assert len(bars) == 2 * timed
+    ours = sorted(bar.get_height() for bar in bars[timed:])
+    assert ours == sorted(timing["minutes_mean"] for entry in results["environments"].values()
+                          for timing in entry["timing"].values())
+    assert fig.get_figwidth() == pytest.approx(style.COLUMN)
+    plt.close(fig)
+
+
+def test_pendulums_start_ablation_gives_each_starts_numbers_and_its_angle():
+    ablations = study.ABLATIONS[ENV]
+    starts = comparisons.start_ablation(ENV)
+    assert starts.title == "start state of the demonstration"
+    variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
+    rows = [{"name": name, "mean": float(number), "seed_means": [float(number)]}
+            for number, name in enumerate(variants)]
+    mean = {row["name"]: row["mean"] for row in rows}
+    numbers = comparisons.ablation_numbers(rows, ablations, "pend")
+    for suffix, series in (("", "GAN"), ("_mirror", "GAN + mirror")):
+        values = [mean[v.name] for _, v in starts.series[series]]
+        assert [numbers[f"start_{seed}{suffix}"] for seed, _ in starts.series[series]] == values
+        assert numbers[f"starts{suffix}_best"] == max(values)
+        assert numbers[f"starts{suffix}_worst"] == min(values)
+    assert comparisons.pendulum_angle([1.0, 0.0, 3.0]) == 0.0  # upright
+    assert comparisons.pendulum_angle([-1.0, 1e-9, 0.0]) == pytest.approx(180.0)
+    assert comparisons.pendulum_angle([0.0, -1.0, 0.0]) == pytest.approx(-90.0)
+
+
+def test_the_closest_imitator_is_the_first_of_the_highest_and_ranked_the_lowest_first(results):
+    assert comparisons.key("CartPole-v1") == "cartpole"
+    assert comparisons.ranked(results, ENV) == ["gail", "bc", "gan"]
+    assert comparisons.ranked(results, ENV, expert=True) == ["gail", "bc", "gan", "trpo"]
+    assert comparisons.closest(results, ENV) == "gan"
+    results["environments"][ENV]["methods"]["bc"]["mean"] = -105.0  # level with the GAN
+    assert comparisons.closest(results, ENV) == "gan"  # which comes first
+
+
+def test_the_quoted_numbers_add_each_methods_seeds_interval_and_gails_curves(results):
+    gail = results["environments"][ENV]["methods"]["gail"]
+    gail["curves"] = [[{"mean_return": r, "steps": s}
+                       for r, s in ((None, 1), (-160.0, 3), (-140.0, 4))],
+                      [{"mean_return": r, "steps": s} for r, s in ((-130.0, 3), (-150.0, 4))]]
+    numbers = comparisons.quoted_numbers(results, ENV, "pend")
+    assert (numbers["bc_pend_seed_min"], numbers["bc_pend_seed_max"]) == (-120.0, -120.0)
+    assert (numbers["gan_pend_ci_low"], numbers["gan_pend_ci_high"]) == (-106.0, -104.0)
+    assert (numbers["closest_pend_mean"], numbers["closest_pend_gap"]) == pytest.approx(
+        (-105.0, 0.05))
+    assert numbers["gail_steps_pend"] == 5_000
+    assert numbers["gail_peak_worst_pend"] == -140.0  # the first seed's best, the lower
+    assert numbers["paper_gan_pend"] == paper.TABLE1[ENV]["gan"].mean
+    # the third quarter of each run is its step 3, the fourth its step 4
+    assert numbers["gail_third_quarter_pend"] == pytest.approx((-160.0 - 130.0) / 2)
+    assert numbers["gail_fourth_quarter_pend"] == pytest.approx((-140.0 - 150.0) / 2)
+
+
+def test_the_quoted_words_name_the_closest_the_met_and_the_gans_ablation_means(results):
+    ablations = study.ABLATIONS[ENV]
+    variants = {v.name: v for a in ablations for points in a.series.values() for _, v in points}
+    rows = [{"name": name, "mean": float(number)} for number, name in enumerate(variants)]
+    mean = {row["name"]: row["mean"] for row in rows}
+    labels = {"gan": "the GAN", "bc": "BC", "gail": "GAIL"}
+    words = comparisons.quoted_words(results, ENV, labels, rows, ablations)
+    assert words["best_pendulum"] == words["closest_pendulum"] == "the GAN"
+    assert words["met_pendulum"] == "the GAN"
+    budget = next(a for a in ablations if a.title == "training budget").series["GAN"]
+    assert words["budget_all_pendulum"] == listing([f"{mean[v.name]:.0f}" for _, v in budget])
+
+
+def test_behind_and_level_with_the_expert_are_shares_of_its_magnitude():
+    returns = {"trpo": -100.0, "gan": -101.0, "bc": -99.0, "gail": -120.0, "bc+mirror": -80.0}
+    assert comparisons.behind_expert(returns, 0.02) == ["gail"]
+    assert comparisons.level_with_expert(returns, 0.02) == ["gan", "bc"]
+
+
+def test_every_ablation_table_is_glued_under_its_environments_name():
+    rows = study.load_study(results_dir() / "study", part="ablations")
+    both = {env_id: rows[env_id] for env_id in ("CartPole-v1", ENV)}
+    tables = comparisons.ablation_tables(both)
+    assert list(tables) == ["tab-beyond-ablations-cartpole", "tab-beyond-ablations-pendulum"]
+    assert tables["tab-beyond-ablations-pendulum"] == comparisons.ablation_table(
+        rows[ENV], study.ABLATIONS[ENV])
+
+
+def test_every_methods_filmstrip_names_a_row_per_method_under_the_expert(styled, monkeypatch):
+    drawn = {}
+
+    def filmstrip(env_id, shown, start, steps):
+        drawn.update(env_id=env_id, rows=list(shown), start=start, steps=steps)
+        return "figure"
+
+    monkeypatch.setattr(pictures, "comparison_filmstrip", filmstrip)
+    choices = {("GAN", "demonstration"): "gan", ("GAN", "+ mirror image"): "gan+mirror",
+               ("BC", "demonstration"): "bc"}
+    assert pictures.every_method_filmstrip(ENV, "expert", choices, 7, [0, 5]) == "figure"
+    assert drawn == {"env_id": ENV, "rows": ["TRPO\nexpert", "GAN", "GAN\n+ mirror", "BC"],
+                     "start": 7, "steps": [0, 5]}
+
+
+def test_a_hard_starts_numbers_are_every_methods_return_from_it(results):
+    numbers = comparisons.hard_start_numbers(results, ENV, 1_001, "gan")
+    assert numbers["hard_pendulum"] == 1_001
+    assert numbers["hard_trpo_pendulum"] == numbers["hard_expert_pendulum"] == -100.0
+    assert numbers["hard_gan_pendulum"] == numbers["hard_best_pendulum"] == -104.0
+    assert numbers["hard_bc_pendulum"] == -110.0
+
+
+def test_the_chapters_numbers_and_words_are_each_environments_by_name():
+    results = reproduce.load_results(results_dir() / "reproduction" / "results.json")
+    rows = study.load_study(results_dir() / "study", part="ablations")
+    envs = ("CartPole-v1", ENV)
+    numbers = comparisons.chapter_numbers(results, rows, envs)
+    for env_id in envs:
+        key = comparisons.key(env_id)
+        assert comparisons.quoted_numbers(results, env_id, key).items() <= numbers.items()
+        assert comparisons.ablation_numbers(rows[env_id], study.ABLATIONS[env_id],
+                                            key).items() <= numbers.items()
+    assert not any(name.endswith("_hopper") for name in numbers)  # only the envs asked for
+    words = comparisons.chapter_words(results, rows, envs, reproduce.LABELS)
+    assert set(words) == {f"{name}_{comparisons.key(e)}" for e in envs for name in
+                          ("best", "closest", "met", "demos_gan_all", "budget_all")}
