@@ -13,7 +13,8 @@ source.  :func:`distance_to_demonstration` measures, step by step, how far a
 visited state is from the nearest state of the demonstration, in units of
 the demonstration's own spread per coordinate: a policy trained on the
 demonstration's states alone (the paper's GAN, BC) has no reason to act well
-once that distance grows.
+once that distance grows.  :func:`pendulum_degrees` reads how far a
+pendulum is from upright.
 """
 
 from dataclasses import dataclass
@@ -24,6 +25,18 @@ from oneshot.demos import Demonstration, play_episode
 from oneshot.envs import make_env
 from oneshot.errors import OneshotError
 from oneshot.policies import Policy
+
+
+def pendulum_degrees(observations: np.ndarray) -> np.ndarray:
+    """The signed angle from upright, in degrees, of Pendulum observations (cos, sin, speed).
+
+    One observation or an array of them; 0 is upright, ±180 hanging down.  The
+    book's one reading of the angle a Pendulum observation encodes (chapters 2
+    and 6 quote it; chapter 1 derives it in the open).
+    """
+    observations = np.asarray(observations)
+    return np.degrees(np.arctan2(observations[..., 1], observations[..., 0]))
+
 
 TIME_LIMIT = "time limit"
 """The ending of an episode that was never unhealthy."""

@@ -282,9 +282,6 @@ def test_pendulums_start_ablation_gives_each_starts_numbers_and_its_angle():
         assert [numbers[f"start_{seed}{suffix}"] for seed, _ in starts.series[series]] == values
         assert numbers[f"starts{suffix}_best"] == max(values)
         assert numbers[f"starts{suffix}_worst"] == min(values)
-    assert comparisons.pendulum_angle([1.0, 0.0, 3.0]) == 0.0  # upright
-    assert comparisons.pendulum_angle([-1.0, 1e-9, 0.0]) == pytest.approx(180.0)
-    assert comparisons.pendulum_angle([0.0, -1.0, 0.0]) == pytest.approx(-90.0)
 
 
 def test_the_closest_imitator_is_the_first_of_the_highest_and_ranked_the_lowest_first(results):

@@ -9,7 +9,7 @@ import pytest
 import torch
 from PIL import Image
 
-from oneshot import paper, trpo
+from oneshot import falls, paper, trpo
 from oneshot.envs import make_env
 from oneshot.evaluate import Evaluation
 from oneshot.pictures import experts, style
@@ -143,12 +143,6 @@ def test_the_settings_table_has_a_column_per_environment():
     assert rows[4] == f"| `hidden` | {cartpole.hidden} | {pendulum.hidden} |"
 
 
-def test_the_pendulum_angle_is_zero_upright_and_180_hanging_down():
-    observations = np.array([[1.0, 0.0, 0.3], [-1.0, 1e-9, 0.0], [0.0, -1.0, 2.0]])
-    assert np.allclose(experts.pendulum_degrees(observations), [0.0, 180.0, -90.0])
-    assert experts.pendulum_degrees(observations[2]) == pytest.approx(-90.0)
-
-
 def test_the_settings_table_lists_the_shown_settings_by_default():
     configs = {env_id: trpo.default_config(env_id) for env_id in experts.EXPERT_ENVS}
     rows = experts.settings_table(configs).splitlines()
@@ -226,7 +220,7 @@ def test_the_scores_table_sets_each_expert_beside_the_paper():
 def test_a_start_angle_is_the_resets_distance_from_upright():
     observation, _ = make_env("Pendulum-v1").reset(seed=7)
     assert experts.start_angle(7) == pytest.approx(
-        abs(experts.pendulum_degrees(observation)))
+        abs(falls.pendulum_degrees(observation)))
     assert 0 <= experts.start_angle(7) <= 180
     angles = experts.episode_start_angles(evaluations()["expert"])
     assert list(angles) == [experts.start_angle(seed) for seed in range(3)]

@@ -68,3 +68,9 @@ def test_the_distance_is_in_units_of_the_demonstrations_spread():
     nearest = falls.distance_to_demonstration(far, demo)[0]
     assert 990 < nearest <= 1000  # another state of the demonstration may be a little nearer
     assert np.all(falls.distance_to_demonstration(demo.observations, demo) == 0)
+
+
+def test_the_pendulum_angle_is_zero_upright_and_180_hanging_down():
+    observations = np.array([[1.0, 0.0, 0.3], [-1.0, 1e-9, 0.0], [0.0, -1.0, 2.0]])
+    assert np.allclose(falls.pendulum_degrees(observations), [0.0, 180.0, -90.0])
+    assert falls.pendulum_degrees(observations[2]) == pytest.approx(-90.0)

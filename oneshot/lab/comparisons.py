@@ -18,6 +18,7 @@ import numpy as np
 
 from oneshot import paper
 from oneshot.evaluate import Evaluation, return_statistics
+from oneshot.falls import pendulum_degrees
 from oneshot.lab.reporting import Cell, Interval, PlusMinus, listing, markdown_table
 from oneshot.lab.study import ABLATIONS, BASE, Ablation, study_demonstration
 
@@ -51,12 +52,6 @@ def start_ablation(env_id: str = "Pendulum-v1") -> Ablation:
     """The study's ablation of the demonstration's start (its settings are reset seeds)."""
     return next(ablation for ablation in ABLATIONS[env_id]
                 if ablation.title == "start state of the demonstration")
-
-
-def pendulum_angle(observation: Sequence[float]) -> float:
-    """A Pendulum observation's pole angle in degrees, 0 upright, from -180 to 180."""
-    cos, sin = observation[0], observation[1]
-    return float(np.degrees(np.arctan2(sin, cos)))
 
 
 def methods_of(results: dict, env_id: str) -> dict[str, dict]:
@@ -325,7 +320,8 @@ def starts_table(rows: Sequence[dict], starts: Ablation) -> str:
         seed, first = points[0]
         demo = study_demonstration("Pendulum-v1", first.demo_seed)
         start = demo.observations[0]
-        table.append([f"reset(seed={seed})", f"{pendulum_angle(start):.0f}°", float(start[2]),
+        angle = float(pendulum_degrees(start))
+        table.append([f"reset(seed={seed})", f"{angle:.0f}°", float(start[2]),
                       demo.total_return,
                       *(by_name[variant.name]["mean"] for _, variant in points)])
     return markdown_table(["demonstration", "start angle", "start velocity", "demo return",

@@ -22,6 +22,7 @@ from oneshot import paper, trpo
 from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces, make_env
 from oneshot.evaluate import Evaluation
+from oneshot.falls import pendulum_degrees
 from oneshot.pictures.render import comparison_filmstrip
 from oneshot.pictures.style import COLUMN, width
 from oneshot.pictures.widgets import figure_png
@@ -265,15 +266,6 @@ def settings_table(configs: Mapping[str, trpo.TRPOConfig],
         rows.append(_row(f"`{name}`", *(f"{value:,}" if isinstance(value, int) else value
                                         for value in values)))
     return "\n".join(rows)
-
-
-def pendulum_degrees(observations: np.ndarray) -> np.ndarray:
-    """The signed angle from upright, in degrees, of Pendulum observations (cos, sin, speed).
-
-    One observation or an array of them; 0 is upright, ±180 hanging down.
-    """
-    observations = np.asarray(observations)
-    return np.degrees(np.arctan2(observations[..., 1], observations[..., 0]))
 
 
 def training_returns(curve: Sequence[dict]) -> list[float]:
