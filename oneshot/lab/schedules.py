@@ -89,7 +89,7 @@ def study_counts(results: Path) -> tuple[int, int]:
     """The committed study's variants and, beyond them, its ablations' variants.
 
     Each environment's folder under ``results/study`` holds a record per
-    variant of :data:`~oneshot.lab.study.VARIANTS` and one per ablation.
+    variant of ``oneshot.lab.study.VARIANTS`` and one per ablation.
     """
     folders = [folder for folder in (results / "study").iterdir() if folder.is_dir()]
     variants = sum(len(study.VARIANTS[folder.name]) for folder in folders)
