@@ -11,6 +11,7 @@ from oneshot.demos import Demonstration
 from oneshot.falls import TIME_LIMIT, Ending
 from oneshot.lab import hopper_numbers, shipped
 from oneshot.lab.hopper_numbers import HOPPER, TARGET
+from oneshot.lab.reporting import SHORT_LABELS
 from oneshot.pictures import hopper, style
 from oneshot.policies import RandomPolicy
 
@@ -110,5 +111,5 @@ def test_the_strips_and_the_animation_are_the_column_wide(demo) -> None:
 
 
 def test_the_short_names_cover_every_method_of_the_table(committed) -> None:
-    assert set(committed.rows) <= set(hopper.SHORT)
-    assert np.all([len(name) <= 12 for name in hopper.SHORT.values()])
+    assert set(committed.rows) <= set(SHORT_LABELS)
+    assert np.all([len(SHORT_LABELS[method]) <= 12 for method in committed.rows])

@@ -61,6 +61,11 @@ class Interval:
 Cell = str | int | float | np.integer | np.floating | PlusMinus | Interval | None
 """What a table's cell may hold: text as it is, a number, a spread, an interval, or nothing."""
 
+SHORT_LABELS = {"trpo": "TRPO expert", "gan-literal": "GAN, literal", "gan": "GAN, chosen",
+                "bc": "BC", "gail": "GAIL", "optimal": "near-optimal planner"}
+"""The methods' short names, where a column, a legend or a strip's titles are narrow (the
+long ones are ``oneshot.lab.reproduce.LABELS``)."""
+
 _SEPARATORS = {"l": ":---", "c": ":---:", "r": "---:", "-": "---"}
 """The separator under a column's header for each letter of ``align``: left, centre, right,
 and the renderer's default (left, in every renderer the book meets)."""

@@ -23,12 +23,9 @@ from oneshot.demos import Demonstration
 from oneshot.evaluate import Evaluation, return_statistics
 from oneshot.lab import reporting, study
 from oneshot.lab.comparisons import key, start_ablation
+from oneshot.lab.reporting import SHORT_LABELS
 from oneshot.lab.reproduce import PAPER_METHODS, Budget
 from oneshot.policies import Policy
-
-SHORT_LABELS = {"trpo": "TRPO expert", "gan-literal": "GAN, literal", "gan": "GAN, chosen",
-                "bc": "BC", "optimal": "near-optimal planner"}
-"""The methods as chapter 5's tables and figures name them, short enough for the column."""
 
 READINGS = ("gan-literal", "gan")
 """The two readings of the paper's GAN: its loss taken literally, and as chosen on validation."""

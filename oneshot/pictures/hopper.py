@@ -19,15 +19,12 @@ from oneshot.envs import make_env
 from oneshot.falls import Ending
 from oneshot.lab import hopper_numbers
 from oneshot.lab.hopper_numbers import HOPPER, TARGET, Committed, Falls
+from oneshot.lab.reporting import SHORT_LABELS
 from oneshot.pictures import render
 from oneshot.pictures.figures import ablation_plot, state_distribution
 from oneshot.pictures.render import filmstrip, render_episode
 from oneshot.pictures.style import COLUMN
 from oneshot.policies import Policy
-
-SHORT = {"trpo": "TRPO expert", "gan-literal": "GAN, literal", "gan": "GAN, chosen",
-         "bc": "BC", "gail": "GAIL"}
-"""The methods' names where five must share a row: a legend, a strip's titles."""
 
 
 def _curve(ax, curve: Sequence[dict], **style: object) -> None:
@@ -116,7 +113,7 @@ def falls_figure(played: Mapping[str, Sequence[Ending]], falls: Falls) -> Figure
         for run in runs:
             axes[0].plot(run, color=f"C{number}", lw=0.5, alpha=0.5)
             axes[0].plot(len(run) - 1, run[-1], "x", color=f"C{number}", ms=4)
-        axes[0].plot([], [], color=f"C{number}", label=SHORT[method])
+        axes[0].plot([], [], color=f"C{number}", label=SHORT_LABELS[method])
     axes[0].set(yscale="log", xlabel="step", ylabel="distance to the demonstration")
     axes[0].axhline(1, color="grey", lw=0.8, ls=":")
     axes[0].legend(ncol=5, loc="lower center", bbox_to_anchor=(0.5, 1), frameon=False)
@@ -125,7 +122,7 @@ def falls_figure(played: Mapping[str, Sequence[Ending]], falls: Falls) -> Figure
     for number, reason in enumerate(reasons):
         counts = np.array([sum(e.reason == reason for e in endings)
                            for endings in played.values()])
-        axes[1].barh([SHORT[m] for m in played], counts, left=bottom, label=reason,
+        axes[1].barh([SHORT_LABELS[m] for m in played], counts, left=bottom, label=reason,
                      color=f"C{number + 5}")
         bottom += counts
     axes[1].invert_yaxis()
@@ -137,7 +134,7 @@ def falls_figure(played: Mapping[str, Sequence[Ending]], falls: Falls) -> Figure
 def coverage(demo: Demonstration, played: Mapping[str, Sequence[Ending]]) -> Figure:
     """The imitators' visited torso heights and angles against the demonstration's, no
     legend (the caption names the colours: a legend would hide the states)."""
-    visited = {SHORT[m]: np.concatenate([e.observations for e in endings])
+    visited = {SHORT_LABELS[m]: np.concatenate([e.observations for e in endings])
                for m, endings in played.items() if m != "trpo"}
     fig = state_distribution(demo, visited, dims=(0, 1),
                              dim_labels=("torso height z (m)", "torso angle (rad)"))
@@ -151,7 +148,7 @@ def coverage(demo: Demonstration, played: Mapping[str, Sequence[Ending]]) -> Fig
 def every_method(policies: Mapping[str, Policy], seed: int, steps: Sequence[int]) -> Figure:
     """Each method's episode from ``reset(seed=seed)`` at the same ``steps``, one row per
     method, named on two lines."""
-    return render.comparison_filmstrip(HOPPER, {SHORT[m].replace(", ", "\n"): policy
+    return render.comparison_filmstrip(HOPPER, {SHORT_LABELS[m].replace(", ", "\n"): policy
                                          for m, policy in policies.items()}, seed, steps)
 
 
@@ -169,7 +166,7 @@ def play(policies: Mapping[str, Policy], seed: int, every: int, steps: int) -> s
     return render.animations_side_by_side(
         [e.frames for e in episodes.values()],
         # two short lines: a title is not wrapped to its panel
-        [f"{SHORT[m]}\n{len(e.rewards)} steps, {e.rewards.sum():,.0f}"
+        [f"{SHORT_LABELS[m]}\n{len(e.rewards)} steps, {e.rewards.sum():,.0f}"
          for m, e in episodes.items()],
         fps=1 / (every * dt), size=size, frame_format="jpeg")
 
