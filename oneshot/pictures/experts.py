@@ -23,6 +23,7 @@ from oneshot.demos import Demonstration
 from oneshot.envs import env_spaces, make_env
 from oneshot.evaluate import Evaluation
 from oneshot.falls import pendulum_degrees
+from oneshot.lab.reporting import markdown_table
 from oneshot.pictures.render import comparison_filmstrip
 from oneshot.pictures.style import COLUMN, width
 from oneshot.pictures.widgets import figure_png
@@ -49,8 +50,10 @@ ACTION_LABELS = {"CartPole-v1": "action (0 left, 1 right)", "Pendulum-v1": "torq
 """The names chapter 2's figures give the action."""
 
 
-def _row(*cells: object) -> str:
-    return "| " + " | ".join(str(cell) for cell in cells) + " |"
+def _table(header: Sequence[object], rows: Sequence[Sequence[object]]) -> str:
+    """A Markdown table of cells written as they are (``str``), by the package's one writer."""
+    return markdown_table([str(cell) for cell in header],
+                          [[str(cell) for cell in row] for row in rows])
 
 
 def _bound(x: float) -> str:
@@ -75,15 +78,15 @@ def spaces_table(
     the meaning of each action (``None`` for a ``Box``).  The ranges, dtypes
     and horizon are read from gymnasium.
     """
-    rows = [_row("", "part of $\\mathcal{M}$", "", "values", "dtype"), _row(*["---"] * 5)]
+    rows: list[tuple[object, ...]] = []
     for env_id, names in state_names.items():
         env = make_env(env_id)
         space = env.observation_space
         assert isinstance(space, spaces.Box)  # env_spaces refuses any other
         for i, name in enumerate(names):
             part = f"$S$: `Box` of {space.shape[0]}" if i == 0 else ""
-            rows.append(_row(env_id if i == 0 else "", part, name,
-                             interval(space.low[i], space.high[i]), space.dtype))
+            rows.append((env_id if i == 0 else "", part, name,
+                         interval(space.low[i], space.high[i]), space.dtype))
         action_space = env.action_space
         name, meanings = action_names[env_id]
         if isinstance(action_space, spaces.Discrete):  # actions start, ..., start + n - 1
@@ -94,11 +97,11 @@ def spaces_table(
             assert isinstance(action_space, spaces.Box)  # env_spaces refuses any other
             values = interval(action_space.low[0], action_space.high[0])
             part = f"$A$: `Box` of {action_space.shape[0]}"
-        rows.append(_row("", part, name, values, action_space.dtype))
+        rows.append(("", part, name, values, action_space.dtype))
         horizon = env_spaces(env_id).max_episode_steps
-        rows.append(_row("", "$T$", "", f"{horizon} steps", ""))
+        rows.append(("", "$T$", "", f"{horizon} steps", ""))
         env.close()
-    return "\n".join(rows)
+    return _table(("", "part of $\\mathcal{M}$", "", "values", "dtype"), rows)
 
 
 def cg_example() -> tuple[torch.Tensor, torch.Tensor]:
@@ -161,15 +164,15 @@ def search_table(search: dict) -> str:
     if set(base) != set(_SEARCHED):
         raise ValueError(f"the search's base does not name {_SEARCHED}: {search['base']!r}")
     best = best_run(search)["val_mean"]
-    rows = [_row("$\\gamma$", "environment steps", "environments", "validation return"),
-            _row(*["---"] * 4)]
+    rows = []
     for run in search["runs"]:
         settings = {**base, **run["overrides"]}
         score = f"{run['val_mean']:.1f}"
-        rows.append(_row(f"{settings['gamma']:g}", f"{settings['total_steps']:,.0f}",
-                         f"{settings['num_envs']:.0f}",
-                         f"**{score}**" if run["val_mean"] == best else score))
-    return "\n".join(rows)
+        rows.append((f"{settings['gamma']:g}", f"{settings['total_steps']:,.0f}",
+                     f"{settings['num_envs']:.0f}",
+                     f"**{score}**" if run["val_mean"] == best else score))
+    return _table(("$\\gamma$", "environment steps", "environments", "validation return"),
+                  rows)
 
 
 def best_run(search: dict) -> dict:
@@ -260,12 +263,12 @@ def settings_table(configs: Mapping[str, trpo.TRPOConfig],
     One column per environment, in the order of ``configs``; integers get
     thousands separators.  ``names`` defaults to :data:`SHOWN_SETTINGS`.
     """
-    rows = [_row("setting", *configs), _row(*["---"] * (len(configs) + 1))]
+    rows = []
     for name in names or SHOWN_SETTINGS:
         values = [getattr(config, name) for config in configs.values()]
-        rows.append(_row(f"`{name}`", *(f"{value:,}" if isinstance(value, int) else value
-                                        for value in values)))
-    return "\n".join(rows)
+        rows.append((f"`{name}`", *(f"{value:,}" if isinstance(value, int) else value
+                                    for value in values)))
+    return _table(("setting", *configs), rows)
 
 
 def training_returns(curve: Sequence[dict]) -> list[float]:
@@ -334,10 +337,9 @@ def training_curve_figure(steps: np.ndarray, returns: np.ndarray, plateau: int) 
 
 def scores_table(evaluations: Mapping[str, Evaluation]) -> str:
     """Chapter 2's table of the shipped experts' test scores beside the paper's TRPO."""
-    rows = [_row("", "this book's TRPO (100 episodes)", "paper's TRPO"), _row(*["---"] * 3)]
-    rows += [_row(env_id, f"{result.mean:.2f} ± {result.std:.2f}", _paper_trpo(env_id))
-             for env_id, result in evaluations.items()]
-    return "\n".join(rows)
+    return _table(("", "this book's TRPO (100 episodes)", "paper's TRPO"),
+                  [(env_id, f"{result.mean:.2f} ± {result.std:.2f}", _paper_trpo(env_id))
+                   for env_id, result in evaluations.items()])
 
 
 def start_angle(seed: int) -> float:

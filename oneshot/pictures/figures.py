@@ -18,7 +18,7 @@ from oneshot.evaluate import return_statistics
 from oneshot.falls import distance_to_demonstration
 from oneshot.gan import GANResult, discriminator_output
 from oneshot.imitation import DemoTensors
-from oneshot.lab.reporting import Shortcut
+from oneshot.lab.reporting import Shortcut, markdown_table
 from oneshot.lab.study import Ablation
 from oneshot.pictures.render import comparison_filmstrip, sized_animation
 from oneshot.pictures.style import COLUMN, DPI, RETINA
@@ -94,16 +94,11 @@ def window_small_multiples(demo: Demonstration, windows: Sequence[tuple[int, int
     return fig
 
 
-def _row(*cells: object) -> str:
-    return "| " + " | ".join(str(cell) for cell in cells) + " |"
-
-
 def window_counts_table(demos: Mapping[str, Demonstration], lengths: Sequence[int]) -> str:
     """Chapter 3's table of T - m + 1 windows of each length m, a column per demonstration."""
-    rows = [_row("window length $m$", *demos), _row(*["---"] * (len(demos) + 1))]
-    rows += [_row(m, *(window_count(len(demo), m) for demo in demos.values()))
-             for m in lengths]
-    return "\n".join(rows)
+    return markdown_table(["window length $m$", *demos],
+                          [[m, *(window_count(len(demo), m) for demo in demos.values())]
+                           for m in lengths])
 
 
 def order_table(agreements: Mapping[str, Sequence[float]],
@@ -115,18 +110,16 @@ def order_table(agreements: Mapping[str, Sequence[float]],
     means over the seeds.
     """
     names = list(agreements)
-    rows = [_row("seed", *(f"agreement, {name}" for name in names),
-                 *(f"return, {name}" for name in names)),
-            _row(*["---"] * (2 * len(names) + 1))]
+    header = ["seed", *(f"agreement, {name}" for name in names),
+              *(f"return, {name}" for name in names)]
     lines = [(str(k), [agreements[name][k] for name in names],
               [returns[name][k] for name in names])
              for k in range(len(agreements[names[0]]))]
     lines.append(("mean", [float(np.mean(agreements[name])) for name in names],
                   [float(np.mean(returns[name])) for name in names]))
-    for label, shares, means in lines:
-        rows.append(_row(label, *(f"{share:.1%}" for share in shares),
-                         *(f"{mean:.1f}" for mean in means)))
-    return "\n".join(rows)
+    return markdown_table(header, [[label, *(f"{share:.1%}" for share in shares),
+                                    *(f"{mean:.1f}" for mean in means)]
+                                   for label, shares, means in lines])
 
 
 def block_reading(unlike: Mapping[str, Sequence[np.ndarray]], demo: Demonstration,
