@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -625,15 +626,32 @@ LearnedReward = Callable[[Rollout], tuple[torch.Tensor, dict]]
 with a record of how they were made for the learning curve (GAIL's D, chapter 6)."""
 
 
+class Engine(NamedTuple):
+    """The two steps :func:`train` repeats: gather a rollout, learn from it.
+
+    ``PLAIN`` is this module's :func:`collect_rollout` and :func:`improve`; a
+    fast path (``oneshot.fast.trpo``) brings its own pair, with the same
+    signatures and the same arithmetic, and is tested against these.
+    """
+
+    collect: Callable[..., tuple[Rollout, np.ndarray]]
+    improve: Callable[..., dict]
+
+
+PLAIN = Engine(collect_rollout, improve)
+
+
 def train(config: TRPOConfig, progress: bool = False,
-          reward: Callable[[torch.Generator], LearnedReward] | None = None) -> TRPOResult:
+          reward: Callable[[torch.Generator], LearnedReward] | None = None,
+          engine: Engine = PLAIN) -> TRPOResult:
     """Train a TRPO policy on ``config.env_id`` from scratch; deterministic per seed.
 
     Without ``reward`` this is chapter 2's expert.  With it, ``reward(rng)``
     makes the learned reward once the policy and the critic are drawn, and
     shares the run's random number generator; the policy then learns from
     the rewards it returns and never from the environment's, which are only
-    summed into the curve's true returns.
+    summed into the curve's true returns.  ``engine`` is how each update
+    gathers and learns; every committed run used ``PLAIN``.
     """
     spaces = env_spaces(config.env_id)
     seed_everything(config.seed)
@@ -658,8 +676,8 @@ def train(config: TRPOConfig, progress: bool = False,
     bar = tqdm(total=updates * batch_size, desc=f"{name} {config.env_id}", unit="step",
                disable=not progress)
     for _ in range(updates):
-        rollout, obs = collect_rollout(envs, obs, actor, normalizer, config.rollout_steps, spaces,
-                                       running_returns)
+        rollout, obs = engine.collect(envs, obs, actor, normalizer, config.rollout_steps,
+                                      spaces, running_returns)
         steps += batch_size
         normalizer.update(rollout.raw_observations)
         learned: dict = {}
@@ -668,7 +686,7 @@ def train(config: TRPOConfig, progress: bool = False,
             rollout = replace(rollout, rewards=rewards)
         if scaler is not None:
             rollout = replace(rollout, rewards=scaler(rollout.rewards, rollout.ended))
-        stats = improve(actor, critic, optimizer, rollout, config, rng)
+        stats = engine.improve(actor, critic, optimizer, rollout, config, rng)
         episodes = rollout.episode_returns
         curve.append({
             "steps": steps, "seconds": time.perf_counter() - start,

@@ -47,7 +47,7 @@ def by_budget(samples: int, compile: bool | None) -> bool:
 CACHE_ENV = "ONESHOT_CACHE"
 """The environment variable that names the folder of compiled updates."""
 
-SOURCES = ("batched.py", "gan.py", "bc.py", "compiled.py")
+SOURCES = ("batched.py", "gan.py", "bc.py", "trpo.py", "compiled.py")
 """The files of this room whose text is part of a package's key; with the book's
 modules one level up, they are all the code an update is made of."""
 
