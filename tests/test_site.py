@@ -68,8 +68,8 @@ Per page it checks, and reports every failure at once:
 - in dark mode (the reader's system preference, which the theme follows)
   every figure keeps a near-white background, so its black ink stays legible.
 
-A full-page screenshot of each page, in light and in dark mode, is written to
-``_build/screenshots/`` (``.ci/run`` lists them at the end).
+A screenshot of each page, the whole page in light mode and its first screen in dark mode, is
+written to ``_build/screenshots/`` (``.ci/run`` lists them at the end).
 """
 
 from __future__ import annotations
@@ -122,10 +122,15 @@ PHONE = {"width": 400, "height": 860}
 """A phone's width: no page may scroll sideways there either."""
 TIMEOUT_MS = 20_000
 SCREENSHOT_TIMEOUT_MS = 90_000
-# The full-page captures are for a person to look at, not for a check: JPEG, because encoding
-# the long pages as PNG took 2 to 3 times as long (11.4 s against 4.1 s for the API page's
-# 150,000 px, on a busy 2-core machine), twice on every page.
-FULL_PAGE = {"full_page": True, "type": "jpeg", "quality": 80, "timeout": SCREENSHOT_TIMEOUT_MS}
+# The captures are for a person to look at, not for a check: JPEG, because encoding the long
+# pages as PNG took 2 to 3 times as long (11.4 s against 4.1 s for the API page's 150,000 px, on
+# a busy 2-core machine).  The light one is the whole page down to CAPTURE_MAX_PX, which every
+# chapter fits in (the longest is about 32,000 px); the API page's 245,000 px took 10.5 s and
+# nobody reads a picture that tall.  The dark one is the first screen, enough to see the theme:
+# the dark mode's checks read each figure's own pixels (check_dark_mode), and a second
+# full-page capture of every page cost the suite about 27 s more on an idle machine.
+CAPTURE_MAX_PX = 40_000
+CAPTURE = {"type": "jpeg", "quality": 80, "timeout": SCREENSHOT_TIMEOUT_MS}
 
 CONFIG = yaml.safe_load((ROOT / "_config.yml").read_text())
 
@@ -851,7 +856,10 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         problems += check_captions(page)
         problems += check_exercises(page, toc_page)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.jpg", **FULL_PAGE)
+        height = min(page.evaluate("document.documentElement.scrollHeight"), CAPTURE_MAX_PX)
+        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}.jpg", full_page=True,
+                        clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": height},
+                        **CAPTURE)
         problems += check_animations(page)
 
         # The clicks leave focus and scroll inside the page; a focused element
@@ -860,7 +868,7 @@ def test_page_in_browser(browser: Any, site_url: str, toc_page: TocPage) -> None
         page.emulate_media(color_scheme="dark")
         page.wait_for_function("() => document.documentElement.dataset.theme === 'dark'")
         page.wait_for_timeout(300)  # let the restyled page repaint before the screenshot
-        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.jpg", **FULL_PAGE)
+        page.screenshot(path=SCREENSHOTS / f"{toc_page.slug}-dark.jpg", **CAPTURE)
         problems += check_dark_mode(page)
         problems += log.problems()
     finally:
