@@ -1,4 +1,5 @@
-"""The benchmark against sb3-contrib's TRPO, at a size a test affords."""
+"""The benchmarks (TRPO's, the fast TRPO's, the one against sb3-contrib's, the GAN's), at a
+size a test affords."""
 
 import statistics
 
@@ -77,12 +78,51 @@ def test_the_trpo_benchmark_times_the_loop_and_the_environment_alone(monkeypatch
                for r in row["runs"])
 
 
+@pytest.mark.slow
+def test_the_fast_trpo_benchmark_sets_each_fast_run_beside_a_short_plain_one(monkeypatch):
+    from oneshot import trpo
+    from oneshot.fast import trpo as fast_trpo
+
+    monkeypatch.setattr(bench, "TRPO_TARGETS", {
+        "CartPole-v1": bench.TRPOTarget(6144, 1_000, 0.01, 0.0),
+        "Pendulum-v1": bench.TRPOTarget(8192, None, 0.01, None)})
+    monkeypatch.setattr(bench, "ENV_STEPS", 2048)
+    monkeypatch.setattr(bench, "PLAIN_UPDATES", 2)
+    scored = bench.evaluate
+    monkeypatch.setattr(bench, "evaluate", lambda env_id, policy: scored(env_id, policy, 3))
+    trained = []
+    for module, name in ((fast_trpo, "fast"), (trpo, "plain")):
+        train = module.train
+
+        def counted(config, *args, train=train, name=name, **kwargs):
+            if "engine" not in kwargs:  # not the fast trainer's own call of trpo.train
+                trained.append((name, config.env_id, config.total_steps))
+            return train(config, *args, **kwargs)
+
+        monkeypatch.setattr(module, "train", counted)
+    report = bench.bench_trpo(repeats=2, command="test", fast=True)
+    assert report["benchmark"] == "trpo-fast"
+    # each fast run at the full budget, then the plain one for two updates (or the budget)
+    assert trained == [run for env_id, steps, plain in (("CartPole-v1", 6144, 4096),
+                                                        ("Pendulum-v1", 8192, 8192))
+                       for run in [("fast", env_id, steps), ("plain", env_id, plain)] * 2]
+    for row in report["environments"].values():
+        for run in row["runs"]:
+            assert run["speedup"] == pytest.approx(
+                run["steps_per_second"] / run["plain_steps_per_second"], rel=0.01)
+        for key in ("steps_per_second", "plain_steps_per_second", "speedup", "env_ratio"):
+            assert row[f"median_{key}"] == statistics.median(r[key] for r in row["runs"]), key
+    assert "eval_mean" in report["environments"]["CartPole-v1"]["runs"][0]
+
+
 def test_reference_options_belong_to_bench_trpo(capsys):
     assert cli.main(["bench", "gan", "--env", "Hopper-v5"]) == 2
     assert cli.main(["bench", "trpo", "--steps", "100"]) == 2
     assert cli.main(["bench", "trpo", "--env", "NoSuchEnv-v0"]) == 2
+    assert cli.main(["bench", "trpo", "--fast", "--env", "Hopper-v5"]) == 2
     errors = capsys.readouterr().err.strip().splitlines()
-    assert len(errors) == 3 and "--env and --steps are for bench trpo" in errors[0]
+    assert len(errors) == 4 and "not --env" in errors[3]
+    assert "--env, --steps and --fast are for bench trpo" in errors[0]
     assert "--steps needs --env" in errors[1] and "NoSuchEnv-v0" in errors[2]
 
 

@@ -66,7 +66,14 @@ def env_steps_per_second(env_id: str, num_envs: int, seed: int, steps: int = ENV
     return len(actions) * num_envs / seconds
 
 
-def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "") -> dict:
+PLAIN_UPDATES = 16
+"""Updates of the plain trainer timed beside each run of the fast one (``bench trpo --fast``):
+its rate, not its quality, is what the fast one is compared with, and its whole Pendulum
+expert would take the benchmark six more minutes a repeat."""
+
+
+def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "",
+               fast: bool = False) -> dict:
     """Train TRPO ``repeats`` times per environment (seeds 0, 1, ...) and time the
     environment alone after each run.
 
@@ -77,22 +84,37 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "") -> d
     every run and the medians (of the ratios, the median of each repeat's own ratio).
     The return is the deterministic policy's mean over the 100 test episodes, for the
     tuned experts only.  ``command`` is recorded in the report's provenance.
+
+    With ``fast``, the runs are the fast trainer's (``oneshot.fast.trpo``), and each is
+    followed by :data:`PLAIN_UPDATES` updates of the plain one from the same seed, so
+    that each repeat also gives the fast trainer's speed-up over the plain one.
     """
+    from oneshot.fast import trpo as fast_trpo
+
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
     report: dict[str, Any]  # a JSON report: values of every kind
-    report = {"benchmark": "trpo", "provenance": run_record(command),
+    report = {"benchmark": "trpo-fast" if fast else "trpo", "provenance": run_record(command),
               "evaluation_seeds": EVALUATION_SEEDS, "env_steps": ENV_STEPS, "environments": {}}
+    keys = ["steps_per_second", "env_steps_per_second", "env_ratio", "seconds"]
     for env_id, target in TRPO_TARGETS.items():
         runs = []
         for seed in range(repeats):
             overrides = {} if target.steps is None else {"total_steps": target.steps}
             config = trpo.default_config(env_id, seed=seed, **overrides)
-            result = trpo.train(config, progress=progress)
+            result = (fast_trpo.train if fast else trpo.train)(config, progress=progress)
             speed = result.steps / result.seconds
-            env_speed = env_steps_per_second(env_id, config.num_envs, seed, ENV_STEPS)
             run = {"seed": seed, "steps": result.steps, "seconds": round(result.seconds, 2),
-                   "steps_per_second": round(speed), "env_steps_per_second": round(env_speed),
-                   "env_ratio": round(speed / env_speed, 3)}
+                   "steps_per_second": round(speed)}
+            if fast:
+                batch = config.num_envs * config.rollout_steps
+                plain = trpo.train(replace(config, total_steps=min(config.total_steps,
+                                                                   PLAIN_UPDATES * batch)))
+                plain_speed = plain.steps / plain.seconds
+                run |= {"plain_steps_per_second": round(plain_speed),
+                        "speedup": round(speed / plain_speed, 2)}
+            env_speed = env_steps_per_second(env_id, config.num_envs, seed, ENV_STEPS)
+            run |= {"env_steps_per_second": round(env_speed),
+                    "env_ratio": round(speed / env_speed, 3)}
             if target.eval_mean is not None:
                 evaluation = evaluate(env_id, result.policy())
                 run |= {"eval_mean": round(evaluation.mean, 2),
@@ -101,7 +123,7 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "") -> d
         row: dict[str, Any] = {
             "runs": runs, "num_envs": config.num_envs,
             **{f"median_{key}": statistics.median(r[key] for r in runs)
-               for key in ("steps_per_second", "env_steps_per_second", "env_ratio", "seconds")},
+               for key in keys + (["plain_steps_per_second", "speedup"] if fast else [])},
             "median_eval_mean": (statistics.median(r["eval_mean"] for r in runs)
                                  if target.eval_mean is not None else None),
             "target_steps_per_second": target.steps_per_second,

@@ -362,13 +362,18 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
                         "environment instead of checking the paper's two against their targets")
     parser.add_argument("--steps", type=_count(MAX_STEPS),
                         help="trpo --env: steps each trainer runs (default: 50,000)")
+    parser.add_argument("--fast", action="store_true",
+                        help="trpo: time the fast trainer (oneshot.fast.trpo), each run beside "
+                        "a short run of the plain one")
 
 
 def _run_bench(args: argparse.Namespace) -> dict:
     from oneshot.lab import bench
 
-    if args.which == "gan" and (args.env or args.steps):
-        raise OneshotError("--env and --steps are for bench trpo")
+    if args.which == "gan" and (args.env or args.steps or args.fast):
+        raise OneshotError("--env, --steps and --fast are for bench trpo")
+    if args.fast and args.env:
+        raise OneshotError("--fast times the paper's two environments and Hopper, not --env")
     if args.which == "trpo" and args.steps and not args.env:
         raise OneshotError("--steps needs --env (the reference comparison)")
     if args.which == "trpo" and args.env:
@@ -385,10 +390,12 @@ def _run_bench(args: argparse.Namespace) -> dict:
         return report
     if args.which == "trpo":
         report = bench.bench_trpo(repeats=args.repeats, progress=True,
-                                    command=args.command_line)
+                                  command=args.command_line, fast=args.fast)
         for env_id, row in report["environments"].items():
             verdict = "meets" if row["meets_targets"] else "MISSES"
-            print(f"{env_id}: median {row['median_steps_per_second']} steps/s "
+            speedup = (f" (x{row['median_speedup']} the plain trainer's "
+                       f"{row['median_plain_steps_per_second']})" if args.fast else "")
+            print(f"{env_id}: median {row['median_steps_per_second']} steps/s{speedup} "
                   f"(target {row['target_steps_per_second']}), the environment alone "
                   f"{row['median_env_steps_per_second']} steps/s, ratio {row['median_env_ratio']} "
                   f"(target {row['target_env_ratio']}), {row['median_seconds']} s, "
