@@ -2,7 +2,7 @@
 
 :func:`train` is :func:`oneshot.trpo.train` with another :class:`~oneshot.trpo.Engine`.
 The algorithm, the settings and the random draws are the plain one's; what
-changes is how three costs are paid.
+changes is how four costs are paid.
 
 - **The Fisher-vector product.**  The plain product differentiates the KL
   twice with autograd, through a graph built for it.  At theta_old the KL's
@@ -13,8 +13,12 @@ changes is how three costs are paid.
   backward pass, on activations kept from theta_old (:class:`OldPolicy`).
 - **The value fit.**  Each of its Adam steps is a few products on 256 states;
   autograd's tape and ``torch.optim`` cost several times that arithmetic.
-  :func:`value_step` writes the gradient and the step out
-  (``oneshot.fast.batched.adam``, the same arithmetic as ``torch.optim.Adam``).
+  :func:`value_update` writes the gradient and the step out
+  (``oneshot.fast.batched.adam``, the same arithmetic as ``torch.optim.Adam``),
+  and a long run compiles it (``oneshot.fast.compiled``).
+- **The line search.**  Each try needs the surrogate and the KL at the
+  trial parameters; both come from one forward pass
+  (:meth:`OldPolicy.surrogate_and_kl`), where the plain search makes two.
 - **The rollout.**  Each environment step runs the policy on a few
   observations, where torch's cost per call is most of the time: the policy
   runs in numpy, and only the random draws stay torch's, the same draws in
