@@ -59,25 +59,34 @@ def case(request):
 def test_the_flat_network_is_the_mlp_and_its_passes_are_autograds():
     torch.manual_seed(0)
     mlp = trpo.mlp([3, 16, 8, 2])
-    network = fast.Network([3, 16, 8, 2])
+    network = fast.network_of(mlp)
     flat = nn.utils.parameters_to_vector(mlp.parameters()).detach()
     x = torch.randn(50, 3)
     outputs = network.forward(flat, x)
-    assert torch.allclose(outputs[-1], mlp(x), atol=1e-6)
+    assert network.count == len(flat) and torch.allclose(outputs[-1], mlp(x), atol=1e-6)
+
+    def through_mlp(weights: torch.Tensor) -> torch.Tensor:  # the plain network, autograd's
+        shapes = {name: p.shape for name, p in mlp.named_parameters()}
+        sizes = [shape.numel() for shape in shapes.values()]
+        params = {name: piece.view(shapes[name])
+                  for name, piece in zip(shapes, weights.split(sizes), strict=True)}
+        return torch.func.functional_call(mlp, params, (x,))
 
     vector, cotangent = torch.randn_like(flat), torch.randn(50, 2)
-    _, expected_tangent = torch.func.jvp(lambda f: network.forward(f, x)[-1], (flat,), (vector,))
+    _, expected_tangent = torch.func.jvp(through_mlp, (flat,), (vector,))
     tangent = network.tangent(flat, outputs, network.slopes(outputs), vector)
     assert _relative(tangent, expected_tangent) < 1e-5
-    expected_grad = torch.func.vjp(lambda f: network.forward(f, x)[-1], flat)[1](cotangent)[0]
+    expected_grad = torch.func.vjp(through_mlp, flat)[1](cotangent)[0]
     grad = network.backward(flat, outputs, network.slopes(outputs), cotangent)
     assert _relative(grad, expected_grad) < 1e-5
-    # the buffered passes write into their room and give the same numbers
-    room = network.scratch(50)
-    assert torch.equal(network.tangent(flat, outputs, network.slopes(outputs), vector, room),
-                       tangent)
-    assert torch.equal(network.backward(flat, outputs, network.slopes(outputs), cotangent,
-                                        network.scratch(50)), grad)
+    # passes written into kept buffers give the same numbers
+    room = fast.Room(network, 50)
+    kept = network.forward(flat, x, room.outputs)
+    slopes = network.slopes(kept, room.slopes)
+    assert kept[-1].data_ptr() == room.outputs[-1].data_ptr()
+    assert torch.equal(kept[-1], outputs[-1])
+    assert torch.equal(network.tangent(flat, kept, slopes, vector, room.tangent), tangent)
+    assert torch.equal(network.backward(flat, kept, slopes, cotangent, room.backward), grad)
 
 
 # --- the policy step ----------------------------------------------------------------------

@@ -40,7 +40,7 @@ from torch import nn
 
 from oneshot import trpo
 from oneshot.envs import EnvSpaces
-from oneshot.fast.batched import ADAM_BETAS, adam, tanh
+from oneshot.fast.batched import ADAM_BETAS, adam
 from oneshot.fast.compiled import Update
 
 
@@ -64,32 +64,37 @@ class Network:
             start += fan_out
         return views
 
-    def forward(self, flat: torch.Tensor, x: torch.Tensor) -> list[torch.Tensor]:
+    def forward(self, flat: torch.Tensor, x: torch.Tensor,
+                room: list[torch.Tensor] | None = None) -> list[torch.Tensor]:
         """Every layer's output on x, starting with x; the last one raw.
 
-        tanh is ``oneshot.fast.batched.tanh``, within 3e-7 of ``torch.tanh`` and
-        a fraction of its cost on this book's machine.
+        tanh is ``oneshot.fast.batched.tanh``'s 2 sigmoid(2z) - 1, within 3e-7 of
+        ``torch.tanh`` and a fraction of its cost on this book's machine, taken
+        in place; with ``room`` (:meth:`scratch`), the outputs are written there.
         """
         outputs = [x]
         layers = self.layers(flat)
         for i, (weight, bias) in enumerate(layers):
-            x = torch.addmm(bias, x, weight.T)
-            x = tanh(x) if i < len(layers) - 1 else x
+            x = torch.addmm(bias, x, weight.T, out=None if room is None else room[i])
+            if i < len(layers) - 1:
+                x.mul_(2).sigmoid_().mul_(2).sub_(1)
             outputs.append(x)
         return outputs
 
     @staticmethod
-    def slopes(outputs: list[torch.Tensor]) -> list[torch.Tensor]:
+    def slopes(outputs: list[torch.Tensor], room: list[torch.Tensor] | None = None
+               ) -> list[torch.Tensor]:
         """tanh's derivative 1 - h^2 at each hidden layer, made once for every pass that
         needs it: the Fisher product's twenty passes all run at theta_old."""
-        return [torch.mul(h, h).neg_().add_(1) for h in outputs[1:-1]]
+        return [torch.mul(h, h, out=None if room is None else room[i]).neg_().add_(1)
+                for i, h in enumerate(outputs[1:-1])]
 
     def scratch(self, rows: int) -> list[torch.Tensor]:
-        """Room for every (rows x width) intermediate of :meth:`tangent` and :meth:`backward`.
+        """Room for the (rows x width) outputs of each layer of one pass.
 
-        Passes repeated on one batch write into these rather than into new
-        memory: fresh megabytes come from the system page by page, and on this
-        book's machine that doubled the Fisher product's time.
+        Passes repeated on batches of one size write into these rather than
+        into new memory: fresh megabytes come from the system page by page,
+        and on this book's machine that doubled the Fisher product's time.
         """
         return [torch.empty(rows, width) for width in self.sizes[1:]]
 
@@ -138,6 +143,24 @@ class Network:
         return torch.cat(grads[::-1])
 
 
+def network_of(module: nn.Module) -> Network:
+    """The :class:`Network` of a ``oneshot.nets.mlp``'s layer sizes."""
+    linears = [m for m in module.modules() if isinstance(m, nn.Linear)]
+    return Network([linears[0].in_features, *(m.out_features for m in linears)])
+
+
+class Room:
+    """Every batch-sized buffer of one policy update, made once for a run, whose
+    batches are all one size: theta_old's outputs and tanh slopes, a line-search
+    try's outputs, and the Fisher product's forward and backward passes."""
+
+    def __init__(self, network: Network, rows: int):
+        self.rows = rows
+        self.outputs, self.trial, self.tangent, self.backward = (
+            network.scratch(rows) for _ in range(4))
+        self.slopes = network.scratch(rows)[:-1]
+
+
 class OldPolicy:
     """pi_old on the batch's states, from one forward pass: everything the update needs
     at theta_old (the gradient, F v, the line search's baseline) reads it.
@@ -146,16 +169,15 @@ class OldPolicy:
     (the actor's own parameter) first, then the network's weights.
     """
 
-    def __init__(self, actor: trpo.Actor, obs: torch.Tensor, damping: float):
-        linears = [m for m in actor.net if isinstance(m, nn.Linear)]
-        self.network = Network([linears[0].in_features, *(m.out_features for m in linears)])
+    def __init__(self, actor: trpo.Actor, obs: torch.Tensor, damping: float,
+                 room: "Room | None" = None):
+        self.network = network_of(actor.net)
         self.flat = nn.utils.parameters_to_vector(actor.net.parameters()).detach()
         self.log_std = None if actor.discrete else actor.log_std.detach().clone()
         self.spread = 0 if self.log_std is None else len(self.log_std)
-        self.outputs = self.network.forward(self.flat, obs)
-        self.slopes = self.network.slopes(self.outputs)
-        # one set for the forward pass, one for the backward: the backward reads J v
-        self.forward_room, self.backward_room = (self.network.scratch(len(obs)) for _ in "fb")
+        self.room = room if room is not None else Room(self.network, len(obs))
+        self.outputs = self.network.forward(self.flat, obs, self.room.outputs)
+        self.slopes = self.network.slopes(self.outputs, self.room.slopes)
         self.count, self.damping = len(obs), damping
         if self.log_std is None:
             self.log_probs = torch.log_softmax(self.outputs[-1], dim=-1)
@@ -171,15 +193,15 @@ class OldPolicy:
         has no term in the network's second derivatives.
         """
         move = self.network.tangent(self.flat, self.outputs, self.slopes,
-                                    vector[self.spread:], self.forward_room)
+                                    vector[self.spread:], self.room.tangent)
         if self.log_std is None:  # M = diag(p) - p p^T on the logits
             weighted = self.probs * move
             weighted = (weighted - self.probs * weighted.sum(-1, keepdim=True)) / self.count
             product = self.network.backward(self.flat, self.outputs, self.slopes, weighted,
-                                            self.backward_room)
+                                            self.room.backward)
         else:  # M = 1 / sigma^2 on the mean, and the KL's 2 on each log std
             product = self.network.backward(self.flat, self.outputs, self.slopes,
-                                            move.mul_(self.precision), self.backward_room)
+                                            move.mul_(self.precision), self.room.backward)
             product = torch.cat([2 * vector[:self.spread], product])
         return product + self.damping * vector
 
@@ -214,7 +236,7 @@ class OldPolicy:
         """Eq. 2.2's surrogate and eq. 2.3's mean KL at the parameters ``vector``, from one
         forward pass (the plain line search makes one for each)."""
         obs = self.outputs[0]
-        out = self.network.forward(vector[self.spread:], obs)[-1]
+        out = self.network.forward(vector[self.spread:], obs, self.room.trial)[-1]
         if self.log_std is None:
             log_probs = torch.log_softmax(out, dim=-1)
             taken = log_probs.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
@@ -228,13 +250,14 @@ class OldPolicy:
         return (torch.exp(taken - old_log_probs) * advantages).mean(), kl.mean()
 
 
-def update_policy(actor: trpo.Actor, batch: dict, config: trpo.TRPOConfig) -> dict:
+def update_policy(actor: trpo.Actor, batch: dict, config: trpo.TRPOConfig,
+                  room: Room | None = None) -> dict:
     """:func:`oneshot.trpo.update_policy`, written out: the gradient, F v and the line
-    search's tries all read one :class:`OldPolicy`."""
+    search's tries all read one :class:`OldPolicy`, whose buffers are ``room``."""
     obs, actions = batch["obs"], batch["actions"]
     advantages, old_log_probs = batch["advantages"], batch["log_probs"]
     with torch.no_grad():
-        old = OldPolicy(actor, obs, config.damping)
+        old = OldPolicy(actor, obs, config.damping, room)
         gradient, before = old.surrogate_gradient(actions, advantages, old_log_probs)
         direction = trpo.conjugate_gradient(old.fisher_product, gradient, config.cg_iterations)
         curvature = direction @ old.fisher_product(direction)
@@ -280,9 +303,8 @@ class Critic:
     """
 
     def __init__(self, critic: nn.Module, learning_rate: float, compile: bool = False):
-        linears = [m for m in critic.modules() if isinstance(m, nn.Linear)]
         self.module = critic
-        self.network = Network([linears[0].in_features, *(m.out_features for m in linears)])
+        self.network = network_of(critic)
         self.flat = nn.utils.parameters_to_vector(critic.parameters()).detach().clone()
         self.moments = torch.zeros(2, self.network.count)
         self.learning_rate, self.steps = learning_rate, 0
@@ -338,6 +360,7 @@ class Improver:
 
     def __init__(self, compile: bool = False) -> None:
         self.critic: Critic | None = None
+        self.room: Room | None = None
         self.compile = compile
 
     def __call__(self, actor: trpo.Actor, critic: nn.Module, optimizer, rollout: trpo.Rollout,
@@ -359,7 +382,9 @@ class Improver:
             "log_probs": rollout.log_probs.reshape(-1),
             "advantages": trpo.normalize(advantages.reshape(-1)),
         }
-        stats = update_policy(actor, flat, config)
+        if self.room is None or self.room.rows != batch_size:
+            self.room = Room(network_of(actor.net), batch_size)
+        stats = update_policy(actor, flat, config, self.room)
         with torch.no_grad():
             value_loss = update_value(self.critic, flat["obs"], targets.reshape(-1), config, rng)
         return {**stats, "value_loss": value_loss}
