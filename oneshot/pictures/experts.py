@@ -306,6 +306,31 @@ def trpo_bench_numbers(report: dict) -> dict[str, object]:
     return numbers
 
 
+_FAST_FIELDS = ("median_steps_per_second", "median_plain_steps_per_second", "median_speedup",
+                "median_env_ratio", "target_steps_per_second")
+
+
+def trpo_fast_numbers(report: dict) -> dict[str, object]:
+    """The numbers the appendix quotes from the fast TRPO's benchmark, by the names it glues.
+
+    ``report`` is ``book/results/bench/trpo-fast.json`` (``bench trpo --fast``):
+    per environment the fast trainer's medians, the plain one's beside it and
+    their ratio (``trpo-fast-ENV-FIELD``), and for the experts' tasks the fast
+    experts' median test return and the verdict on the speed bound.
+    """
+    rows = report["environments"]
+    numbers: dict[str, object] = {"trpo-fast-runs": len(rows["CartPole-v1"]["runs"])}
+    for env_id, row in rows.items():
+        numbers |= {f"trpo-fast-{env_id}-{field}": row[field] for field in _FAST_FIELDS}
+    for env_id in EXPERT_ENVS:
+        row = rows[env_id]
+        numbers[f"trpo-fast-{env_id}-eval"] = row["median_eval_mean"]
+        numbers[f"trpo-fast-{env_id}-speed"] = (
+            "meets" if row["median_steps_per_second"] >= row["target_steps_per_second"]
+            else "misses")
+    return numbers
+
+
 def trpo_bench_margins(report: dict) -> dict[str, float]:
     """Per expert task, how far the benchmark's median evaluation is above its target."""
     rows = report["environments"]
