@@ -282,6 +282,23 @@ class Rollout:
     episode_returns: list[float] = field(default_factory=list)
 
 
+def step_copies(envs, actions: np.ndarray, running_returns: np.ndarray,
+                finished_returns: list[float]) -> tuple[np.ndarray, ...]:
+    """Step every copy once: the observations to act on next, the ones the step reached
+    (at an episode's end its final observation, not the next episode's first), the
+    rewards, the terminations and the ends, terminated or truncated.  The return of
+    each episode that ends is appended to ``finished_returns``."""
+    obs, reward, term, trunc, info = envs.step(actions)
+    done = term | trunc
+    reached = obs
+    if done.any():
+        reached = obs.copy()
+        reached[done] = np.stack(info["final_obs"][done])
+        finished_returns.extend((running_returns[done] + reward[done]).tolist())
+    running_returns[:] = np.where(done, 0.0, running_returns + reward)
+    return obs, reached, reward, term, done
+
+
 def collect_rollout(envs, obs: np.ndarray, actor: Actor, normalizer: ObservationNormalizer,
                     steps: int, spaces: EnvSpaces, running_returns: np.ndarray):
     """Step the vector env ``steps`` times with the stochastic policy.
@@ -314,7 +331,7 @@ def collect_rollout(envs, obs: np.ndarray, actor: Actor, normalizer: Observation
     (obs_view, action_view, log_prob_view, reward_view, terminated_view, ended_view,
      current_view) = (tensor.numpy() for tensor in (observations, actions, log_probs, rewards,
                                                     terminated, ended, current))
-    finished_returns = []
+    finished_returns: list[float] = []
     standardise = normalizer.numpy_function()
     low, high = spaces.action_low, spaces.action_high
     with torch.inference_mode():
@@ -326,13 +343,8 @@ def collect_rollout(envs, obs: np.ndarray, actor: Actor, normalizer: Observation
             sampled = action.numpy()
             action_view[t], log_prob_view[t] = sampled, log_prob.numpy()
             env_action = sampled if spaces.discrete else np.clip(sampled, low, high)
-            obs, reward, term, trunc, info = envs.step(env_action)
-            done = term | trunc
-            raw_next[t] = obs
-            if done.any():
-                raw_next[t][done] = np.stack(info["final_obs"][done])
-                finished_returns.extend((running_returns[done] + reward[done]).tolist())
-            running_returns[:] = np.where(done, 0.0, running_returns + reward)
+            obs, raw_next[t], reward, term, done = step_copies(envs, env_action, running_returns,
+                                                               finished_returns)
             reward_view[t], terminated_view[t], ended_view[t] = reward, term, done
     next_observations.numpy()[:] = standardise(raw_next)
     rollout = Rollout(observations, actions, log_probs, rewards, terminated, ended,

@@ -451,13 +451,8 @@ def collect_rollout(envs, obs: np.ndarray, actor: trpo.Actor,
                 log_probs[t] = -0.5 * (drawn**2).sum(-1) - log_norm
                 env_action = np.clip(action, low, high)
             actions[t] = action
-            obs, reward, term, trunc, info = envs.step(env_action)
-            done = term | trunc
-            raw_next[t] = obs
-            if done.any():
-                raw_next[t][done] = np.stack(info["final_obs"][done])
-                finished_returns.extend((running_returns[done] + reward[done]).tolist())
-            running_returns[:] = np.where(done, 0.0, running_returns + reward)
+            obs, raw_next[t], reward, term, done = trpo.step_copies(
+                envs, env_action, running_returns, finished_returns)
             rewards[t], terminated[t], ended[t] = reward, term, done
     (obs_t, actions_t, log_probs_t, rewards_t, terminated_t, ended_t, next_t) = (
         torch.from_numpy(a) for a in (observations, actions, log_probs, rewards, terminated,
