@@ -641,21 +641,19 @@ with a record of how they were made for the learning curve (GAIL's D, chapter 6)
 class Engine(NamedTuple):
     """The two steps :func:`train` repeats: gather a rollout, learn from it.
 
-    ``PLAIN`` is this module's :func:`collect_rollout` and :func:`improve`; a
-    fast path (``oneshot.fast.trpo``) brings its own pair, with the same
-    signatures and the same arithmetic, and is tested against these.
+    By default they are this module's :func:`collect_rollout` and
+    :func:`improve`; a fast path (``oneshot.fast.trpo``) brings its own pair,
+    with the same signatures and the same arithmetic, and is tested against
+    these.
     """
 
     collect: Callable[..., tuple[Rollout, np.ndarray]]
     improve: Callable[..., dict]
 
 
-PLAIN = Engine(collect_rollout, improve)
-
-
 def train(config: TRPOConfig, progress: bool = False,
           reward: Callable[[torch.Generator], LearnedReward] | None = None,
-          engine: Engine = PLAIN) -> TRPOResult:
+          engine: Engine | None = None) -> TRPOResult:
     """Train a TRPO policy on ``config.env_id`` from scratch; deterministic per seed.
 
     Without ``reward`` this is chapter 2's expert.  With it, ``reward(rng)``
@@ -663,8 +661,11 @@ def train(config: TRPOConfig, progress: bool = False,
     shares the run's random number generator; the policy then learns from
     the rewards it returns and never from the environment's, which are only
     summed into the curve's true returns.  ``engine`` is how each update
-    gathers and learns; every committed run used ``PLAIN``.
+    gathers and learns: None, this module's own functions, which made every
+    committed run.
     """
+    if engine is None:  # looked up now, so that a test's spy on either is the one called
+        engine = Engine(collect_rollout, improve)
     spaces = env_spaces(config.env_id)
     seed_everything(config.seed)
     rng = torch.Generator().manual_seed(config.seed)
