@@ -643,8 +643,9 @@ class Engine(NamedTuple):
 
     By default they are this module's :func:`collect_rollout` and
     :func:`improve`; a fast path (``oneshot.fast.trpo``) brings its own pair,
-    with the same signatures and the same arithmetic, and is tested against
-    these.
+    with the same signatures and the same algorithm, and is tested against
+    these within tolerances.  ``improve`` may keep state between updates
+    (the fast one keeps its critic), so an engine serves one run.
     """
 
     collect: Callable[..., tuple[Rollout, np.ndarray]]

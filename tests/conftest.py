@@ -1,4 +1,8 @@
-"""Shared fixtures: tiny environments with spaces oneshot must refuse or accept."""
+"""Shared fixtures: tiny environments with spaces oneshot must refuse or accept, a C++
+compiler for the compiled updates, recorded demonstrations."""
+
+import os
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -38,6 +42,17 @@ for _id, (_obs, _act, _horizon) in TEST_ENVS.items():
             entry_point=lambda obs=_obs, act=_act: _SpacesEnv(obs, act),
             max_episode_steps=_horizon,
         )
+
+
+@pytest.fixture
+def compiler() -> None:
+    """A C++ compiler for inductor; without one, skipped (failed under ONESHOT_REQUIRE_COMPILER)."""
+    if not any(shutil.which(name) for name in ("g++", "c++", "clang++")):
+        message = ("no C++ compiler: inductor cannot build the fast update here "
+                   "(apt-get install -y g++); the fallback test covers this machine")
+        if os.environ.get("ONESHOT_REQUIRE_COMPILER"):
+            pytest.fail(message, pytrace=False)
+        pytest.skip(message)
 
 
 @pytest.fixture(params=["CartPole-v1", "Pendulum-v1"])

@@ -106,11 +106,14 @@ def test_the_fast_trpo_benchmark_sets_each_fast_run_beside_a_short_plain_one(mon
     assert trained == [run for env_id, steps, plain in (("CartPole-v1", 6144, 4096),
                                                         ("Pendulum-v1", 8192, 8192))
                        for run in [("fast", env_id, steps), ("plain", env_id, plain)] * 2]
-    for row in report["environments"].values():
+    for env_id, row in report["environments"].items():
         for run in row["runs"]:
+            # the same first updates of both: two, or Pendulum's whole budget of one
+            assert run["first_updates"] == {"CartPole-v1": 2, "Pendulum-v1": 1}[env_id]
             assert run["speedup"] == pytest.approx(
-                run["steps_per_second"] / run["plain_steps_per_second"], rel=0.01)
-        for key in ("steps_per_second", "plain_steps_per_second", "speedup", "env_ratio"):
+                run["first_steps_per_second"] / run["plain_steps_per_second"], rel=0.01)
+        for key in ("steps_per_second", "plain_steps_per_second", "first_steps_per_second",
+                    "speedup", "env_ratio"):
             assert row[f"median_{key}"] == statistics.median(r[key] for r in row["runs"]), key
     assert "eval_mean" in report["environments"]["CartPole-v1"]["runs"][0]
 

@@ -193,7 +193,7 @@ def test_the_fast_trpo_numbers_are_named_as_the_appendix_glues_them():
     for row, speed in zip(report["environments"].values(), (31000.0, 47000.0, 3000.0),
                           strict=True):
         row |= {"median_steps_per_second": speed, "median_plain_steps_per_second": 10000.0,
-                "median_speedup": speed / 10000.0}
+                "median_first_steps_per_second": speed, "median_speedup": speed / 10000.0}
     report["environments"]["Pendulum-v1"]["target_steps_per_second"] = 48000
     numbers = experts.trpo_fast_numbers(report)
     assert numbers["trpo-fast-runs"] == 3
@@ -203,7 +203,7 @@ def test_the_fast_trpo_numbers_are_named_as_the_appendix_glues_them():
     assert numbers["trpo-fast-Hopper-v5-median_plain_steps_per_second"] == 10000.0
     assert numbers["trpo-fast-Pendulum-v1-eval"] == -150.0
     assert "trpo-fast-Hopper-v5-eval" not in numbers  # Hopper has no shipped expert
-    assert len(numbers) == 1 + 3 * 5 + 2 * 2
+    assert len(numbers) == 1 + 3 * 6 + 2 * 2
 
 
 def test_the_trpo_bench_margins_are_the_experts_evaluations_above_their_targets():

@@ -1,7 +1,6 @@
 """The fast trainers' parts against the plain ones: gradients, Adam, the compiled update."""
 
 import os
-import shutil
 
 import pytest
 import torch
@@ -100,17 +99,6 @@ def test_the_fast_bc_update_reports_the_plain_supervised_loss(cartpole_demo, pen
     # a Box action is squashed by the function given, the fast tanh for the fast update
     assert bc.supervised_loss(raw, expert, False, squash=lambda x: x) == \
         ((raw - expert) ** 2).sum(-1).mean(-1)
-
-
-@pytest.fixture
-def compiler() -> None:
-    """A C++ compiler for inductor; without one, skipped (failed under ONESHOT_REQUIRE_COMPILER)."""
-    if not any(shutil.which(name) for name in ("g++", "c++", "clang++")):
-        message = ("no C++ compiler: inductor cannot build the fast update here "
-                   "(apt-get install -y g++); the fallback test covers this machine")
-        if os.environ.get("ONESHOT_REQUIRE_COMPILER"):
-            pytest.fail(message, pytrace=False)
-        pytest.skip(message)
 
 
 def _max_difference(first: dict, second: dict) -> float:

@@ -1,12 +1,15 @@
 """The fast TRPO (oneshot.fast.trpo) against the plain one (oneshot.trpo), piece by piece.
 
 Each piece gets the same inputs as its plain counterpart and must give the same numbers
-within float32 rounding: the network's passes against autograd, F v and the gradient
-against the plain double-backward, the line search's decisions, the value fit's Adam,
-GAE, the sampler's draws.  Last, both trainers must learn CartPole alike.
+within tolerances: float32 rounding for one pass, up to a few percent where conjugate
+gradient amplifies it.  The network's passes against autograd, F v and the gradient against
+the plain double-backward, the line search's decisions, the value fit's Adam (eager and
+compiled), GAE, the sampler's draws and flags, two whole updates; last, both trainers must
+learn CartPole alike.
 """
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -150,18 +153,35 @@ def test_a_policy_step_moves_like_the_plain_one(case):
     assert _relative(fast_step, plain_step) < 3e-2
 
 
-def test_a_step_that_cannot_improve_is_refused_like_the_plain_one():
+def test_a_step_outside_the_trust_region_at_every_try_is_refused(monkeypatch):
     config, actor, _, batch = _setup("Pendulum-v1")
-    batch = {**batch, "advantages": torch.zeros_like(batch["advantages"])}
-    # a zero gradient gives a zero direction: the surrogate never exceeds its start
-    batch["advantages"][0] = 1e-30
+    tries = []
+
+    def too_far(self, vector, *args):  # every try reports a KL past the bound
+        tries.append(vector.clone())
+        return torch.tensor(1.0), torch.tensor(10 * config.max_kl)
+
+    monkeypatch.setattr(fast.OldPolicy, "surrogate_and_kl", too_far)
+    moved = copy.deepcopy(actor)
+    stats = fast.update_policy(moved, batch, config)
+    assert stats == {"accepted": False, "shrinks": config.backtrack_steps, "kl": 0.0}
+    start = nn.utils.parameters_to_vector(actor.parameters())
+    assert len(tries) == config.backtrack_steps and (tries[0] - start).norm() > 1e-3
+    assert torch.equal(nn.utils.parameters_to_vector(moved.parameters()), start)
+
+
+def test_a_full_step_past_the_bound_is_shrunk_like_the_plain_search():
+    # undamped and wide, the quadratic model of the KL underestimates it at the full step
+    # (a Gaussian's KL grows faster than quadratically in its log std): the plain search
+    # shrinks the step, and the fast one must shrink it as often, to the same place
+    config, actor, _, batch = _setup("Hopper-v5")
+    wide = replace(config, max_kl=0.2, damping=0.0)
     plain_actor, fast_actor = copy.deepcopy(actor), copy.deepcopy(actor)
-    plain = trpo.update_policy(plain_actor, batch, config)
-    quick = fast.update_policy(fast_actor, batch, config)
-    assert plain == quick == {"accepted": False, "shrinks": config.backtrack_steps, "kl": 0.0}
-    for module in (plain_actor, fast_actor):
-        assert all(torch.equal(a, b) for a, b in zip(module.parameters(), actor.parameters(),
-                                                     strict=True))
+    plain = trpo.update_policy(plain_actor, batch, wide)
+    quick = fast.update_policy(fast_actor, batch, wide)
+    assert plain["accepted"] and plain["shrinks"] > 0, plain
+    assert quick["accepted"] and quick["shrinks"] == plain["shrinks"]
+    assert quick["kl"] <= wide.max_kl and quick["kl"] == pytest.approx(plain["kl"], rel=1e-2)
 
 
 # --- the value fit and GAE ----------------------------------------------------------------
@@ -184,6 +204,68 @@ def test_the_value_fit_is_the_plain_one(case):
     assert torch.equal(nn.utils.parameters_to_vector(quick.module.parameters()), quick.flat)
     start = nn.utils.parameters_to_vector(critic.parameters())
     assert _relative(quick.flat - start, plain_weights - start) < 1e-3
+
+
+@pytest.mark.slow
+def test_the_compiled_value_fit_follows_the_eager_one(compiler, tmp_path, monkeypatch, case):
+    from oneshot.fast import compiled
+
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
+    config, _, critic, batch = case
+    targets = torch.randn(len(batch["obs"]), generator=torch.Generator().manual_seed(2))
+    fits = []
+    for compile in (False, True):
+        quick = fast.Critic(copy.deepcopy(critic), config.value_lr, compile=compile)
+        loss = fast.update_value(quick, batch["obs"], targets, config,
+                                 torch.Generator().manual_seed(0))
+        fits.append((quick, loss))
+    (eager, eager_loss), (built, built_loss) = fits
+    assert built.update.compiled is not None and eager.update.compiled is None
+    assert built_loss == pytest.approx(eager_loss, rel=1e-4)
+    start = nn.utils.parameters_to_vector(critic.parameters())
+    assert _relative(built.flat - start, eager.flat - start) < 1e-3
+
+
+def test_two_whole_updates_follow_the_plain_ones():
+    # the fast Improver keeps its critic and buffers from one update to the next
+    config, actor, critic, _ = _setup("Pendulum-v1")
+    spaces = env_spaces("Pendulum-v1")
+    normalizer = trpo.ObservationNormalizer(spaces.obs_dim)
+    envs = make_vector_env("Pendulum-v1", config.num_envs)
+    obs, _ = envs.reset(seed=training_resets(5, config.num_envs))
+    normalizer.update(obs)
+    rollouts = []
+    for _ in range(2):
+        rollout, obs = trpo.collect_rollout(envs, obs, actor, normalizer, 64, spaces,
+                                            np.zeros(config.num_envs))
+        rollouts.append(rollout)
+    plain_actor, plain_critic = copy.deepcopy(actor), copy.deepcopy(critic)
+    optimizer = torch.optim.Adam(plain_critic.parameters(), lr=config.value_lr, foreach=True)
+    fast_actor, fast_critic, improver = copy.deepcopy(actor), copy.deepcopy(critic), \
+        fast.Improver()
+    start = nn.utils.parameters_to_vector(actor.parameters())
+    for rollout in rollouts:
+        plain = trpo.improve(plain_actor, plain_critic, optimizer, rollout, config,
+                             torch.Generator().manual_seed(1))
+        quick = improver(fast_actor, fast_critic, None, rollout, config,
+                         torch.Generator().manual_seed(1))
+        assert quick["accepted"] == plain["accepted"] and quick["shrinks"] == plain["shrinks"]
+        assert quick["value_loss"] == pytest.approx(plain["value_loss"], rel=1e-2)
+        plain_step = nn.utils.parameters_to_vector(plain_actor.parameters()) - start
+        fast_step = nn.utils.parameters_to_vector(fast_actor.parameters()) - start
+        assert _relative(fast_step, plain_step) < 3e-2
+    # the fast critic was written back into the module it started from
+    assert torch.equal(nn.utils.parameters_to_vector(fast_critic.parameters()),
+                       improver.critic.flat)
+
+
+def test_a_run_compiles_its_value_fit_from_a_million_steps_or_when_asked():
+    cartpole, pendulum = (trpo.default_config(env_id) for env_id in ("CartPole-v1",
+                                                                    "Pendulum-v1"))
+    assert cartpole.total_steps < 10**6 <= pendulum.total_steps
+    assert not fast.engine(cartpole).improve.compile and fast.engine(pendulum).improve.compile
+    assert fast.engine(cartpole, compile=True).improve.compile
+    assert not fast.engine(pendulum, compile=False).improve.compile
 
 
 def test_gae_is_the_plain_one():
@@ -214,6 +296,11 @@ def test_the_exponential_draw_is_torch_multinomials():
     assert all(np.array_equal(a, b) for a, b in zip(drawn, expected, strict=True))
 
 
+ROLLOUT_STEPS = {"CartPole-v1": 64, "Pendulum-v1": 210, "Hopper-v5": 64}
+"""Long enough for episodes to end: CartPole's untrained policy falls within 64 steps, and
+every Pendulum episode is truncated at 200."""
+
+
 @pytest.mark.parametrize("env_id", ENVS)
 def test_the_rollout_is_the_plain_ones(env_id):
     config = trpo.default_config(env_id, seed=4)
@@ -227,13 +314,19 @@ def test_the_rollout_is_the_plain_ones(env_id):
         normalizer = trpo.ObservationNormalizer(spaces.obs_dim)
         normalizer.update(obs)
         torch.manual_seed(7)
-        rollouts.append(collect(envs, obs, actor, normalizer, 64, spaces,
+        rollouts.append(collect(envs, obs, actor, normalizer, ROLLOUT_STEPS[env_id], spaces,
                                 np.zeros(config.num_envs))[0])
     plain, quick = rollouts
+    if env_id != "Hopper-v5":
+        # which steps end an episode, and how, depends on time alone on Pendulum (every
+        # episode is truncated at 200 steps) and on the same actions on CartPole; Hopper's
+        # falls depend on states that round apart
+        assert plain.ended.sum() > 0 and torch.equal(quick.ended, plain.ended)
+        assert torch.equal(quick.terminated, plain.terminated)
     if spaces.discrete:  # the same draws pick the same actions: the same episodes
-        assert torch.equal(quick.actions, plain.actions)
-        assert torch.equal(quick.observations, plain.observations)
-        assert torch.equal(quick.rewards, plain.rewards)
+        assert plain.terminated.sum() > 0
+        for name in ("actions", "observations", "next_observations", "rewards"):
+            assert torch.equal(getattr(quick, name), getattr(plain, name)), name
         assert quick.episode_returns == plain.episode_returns
     else:  # the same noise on means that round apart: the first steps agree closely
         assert torch.allclose(quick.actions[:8], plain.actions[:8], atol=1e-4)

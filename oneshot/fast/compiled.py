@@ -31,7 +31,8 @@ import torch
 from oneshot.errors import OneshotError, first_line
 
 COMPILE_FROM = 1_000_000
-"""Samples per seed from which a run compiles its update by default.  From here
+"""Samples per seed (for TRPO, environment steps) from which a run compiles its update
+by default.  From here
 a run's compiled speed repays a machine's first build of its package within a
 few runs, and every later run loads it for nothing.  A run's numbers depend on
 the path it takes (the compiled code rounds differently), so the choice depends

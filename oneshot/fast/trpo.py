@@ -2,7 +2,7 @@
 
 :func:`train` is :func:`oneshot.trpo.train` with another :class:`~oneshot.trpo.Engine`.
 The algorithm, the settings and the random draws are the plain one's; what
-changes is how four costs are paid.
+changes is how five costs are paid.
 
 - **The Fisher-vector product.**  The plain product differentiates the KL
   twice with autograd, through a graph built for it.  At theta_old the KL's
@@ -11,10 +11,10 @@ changes is how four costs are paid.
   for a softmax, 1 / sigma^2 for a Gaussian's mean and 2 for its log standard
   deviation.  So F v is J v by one forward-mode pass, M, and J^T by one
   backward pass, on activations kept from theta_old (:class:`OldPolicy`).
-- **The value fit.**  Each of its Adam steps is a few products on 256 states;
+- **The value fit.**  Each of its Adam steps is a few products on a minibatch;
   autograd's tape and ``torch.optim`` cost several times that arithmetic.
   :func:`value_update` writes the gradient and the step out
-  (``oneshot.fast.batched.adam``, the same arithmetic as ``torch.optim.Adam``),
+  (``oneshot.fast.batched.adam``, ``torch.optim.Adam``'s formula),
   and a long run compiles it (``oneshot.fast.compiled``).
 - **The line search.**  Each try needs the surrogate and the KL at the
   trial parameters; both come from one forward pass
@@ -23,6 +23,9 @@ changes is how four costs are paid.
   observations, where torch's cost per call is most of the time: the policy
   runs in numpy, and only the random draws stay torch's, the same draws in
   the same order (:func:`collect_rollout`).
+- **Memory.**  The policy step's batch-sized passes write into buffers made
+  once for the run (:class:`Room`), not into memory newly allocated, which
+  the operating system maps on first use, one page fault per 4 KB page.
 
 A product in another order rounds differently, and training amplifies the last
 bit, so ``tests/test_fast_trpo.py`` holds each piece to the plain one within
@@ -41,7 +44,7 @@ from torch import nn
 from oneshot import trpo
 from oneshot.envs import EnvSpaces
 from oneshot.fast.batched import ADAM_BETAS, adam
-from oneshot.fast.compiled import Update
+from oneshot.fast.compiled import Update, by_budget
 
 
 class Network:
@@ -85,7 +88,8 @@ class Network:
     def slopes(outputs: list[torch.Tensor], room: list[torch.Tensor] | None = None
                ) -> list[torch.Tensor]:
         """tanh's derivative 1 - h^2 at each hidden layer, made once for every pass that
-        needs it: the Fisher product's twenty passes all run at theta_old."""
+        needs it: the Fisher products' passes, two for each of conjugate gradient's
+        iterations and two for the step's curvature, all run at theta_old."""
         return [torch.mul(h, h, out=None if room is None else room[i]).neg_().add_(1)
                 for i, h in enumerate(outputs[1:-1])]
 
@@ -150,9 +154,10 @@ def network_of(module: nn.Module) -> Network:
 
 
 class Room:
-    """Every batch-sized buffer of one policy update, made once for a run, whose
+    """The batch-sized buffers of the policy step's passes, made once for a run, whose
     batches are all one size: theta_old's outputs and tanh slopes, a line-search
-    try's outputs, and the Fisher product's forward and backward passes."""
+    try's outputs, and the forward and backward passes of the gradient and of
+    the Fisher products."""
 
     def __init__(self, network: Network, rows: int):
         self.rows = rows
@@ -220,14 +225,14 @@ class OldPolicy:
             ratio_advantage = torch.exp(taken - old_log_probs) * advantages
             onehot = torch.zeros_like(out).scatter_(-1, index, 1.0)
             grad_out = (ratio_advantage / self.count).unsqueeze(-1) * (onehot - self.probs)
-            return (self.network.backward(self.flat, self.outputs, self.slopes, grad_out),
-                    ratio_advantage.mean())
+            return (self.network.backward(self.flat, self.outputs, self.slopes, grad_out,
+                                          self.room.backward), ratio_advantage.mean())
         z = (actions - out) / self.log_std.exp()
         taken = (-0.5 * z**2 - self.log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
         ratio_advantage = torch.exp(taken - old_log_probs) * advantages
         weight = (ratio_advantage / self.count).unsqueeze(-1)
         net_grad = self.network.backward(self.flat, self.outputs, self.slopes,
-                                         weight * z / self.log_std.exp())
+                                         weight * z / self.log_std.exp(), self.room.backward)
         return torch.cat([(weight * (z**2 - 1)).sum(0), net_grad]), ratio_advantage.mean()
 
     def surrogate_and_kl(self, vector: torch.Tensor, actions: torch.Tensor,
@@ -272,12 +277,6 @@ def update_policy(actor: trpo.Actor, batch: dict, config: trpo.TRPOConfig,
                 nn.utils.vector_to_parameters(trial, actor.parameters())
                 return {"accepted": True, "shrinks": shrinks, "kl": kl.item()}
     return {"accepted": False, "shrinks": config.backtrack_steps, "kl": 0.0}
-
-
-COMPILE_FROM = 1_000_000
-"""Environment steps from which a run compiles its value fit by default
-(``oneshot.fast.compiled``): Pendulum's and Hopper's experts, not CartPole's
-100,000 steps, where a machine's first build would cost more than the run."""
 
 
 def value_update(network: Network, flat: torch.Tensor, moments: torch.Tensor,
@@ -462,10 +461,11 @@ def collect_rollout(envs, obs: np.ndarray, actor: trpo.Actor,
 
 
 def engine(config: trpo.TRPOConfig, compile: bool | None = None) -> trpo.Engine:
-    """A fresh fast engine for one run of ``config``; its value fit compiled as
-    ``compile`` says, or by default from :data:`COMPILE_FROM` steps on."""
-    compiled = config.total_steps >= COMPILE_FROM if compile is None else compile
-    return trpo.Engine(collect_rollout, Improver(compiled))
+    """A fresh fast engine for one run of ``config`` (its :class:`Improver` keeps that
+    run's critic, so an engine serves one run); its value fit compiled as ``compile``
+    says, or by default from ``oneshot.fast.compiled.COMPILE_FROM`` environment steps
+    on: Pendulum's and Hopper's experts, not CartPole's 100,000 steps."""
+    return trpo.Engine(collect_rollout, Improver(by_budget(config.total_steps, compile)))
 
 
 def train(config: trpo.TRPOConfig, progress: bool = False,

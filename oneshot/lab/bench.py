@@ -86,8 +86,9 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "",
     tuned experts only.  ``command`` is recorded in the report's provenance.
 
     With ``fast``, the runs are the fast trainer's (``oneshot.fast.trpo``), and each is
-    followed by :data:`PLAIN_UPDATES` updates of the plain one from the same seed, so
-    that each repeat also gives the fast trainer's speed-up over the plain one.
+    followed by :data:`PLAIN_UPDATES` updates of the plain one from the same seed (or
+    its whole budget, if shorter), so that each repeat also gives the speed-up: the fast
+    run's rate over those same first updates against the plain one's.
     """
     from oneshot.fast import trpo as fast_trpo
 
@@ -106,12 +107,18 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "",
             run = {"seed": seed, "steps": result.steps, "seconds": round(result.seconds, 2),
                    "steps_per_second": round(speed)}
             if fast:
+                # both rates over the same first updates: a run's rate drifts as it
+                # learns (CartPole's episodes lengthen), so a whole run would not compare
                 batch = config.num_envs * config.rollout_steps
                 plain = trpo.train(replace(config, total_steps=min(config.total_steps,
                                                                    PLAIN_UPDATES * batch)))
                 plain_speed = plain.steps / plain.seconds
+                first = result.curve[len(plain.curve) - 1]
+                first_speed = first["steps"] / first["seconds"]
                 run |= {"plain_steps_per_second": round(plain_speed),
-                        "speedup": round(speed / plain_speed, 2)}
+                        "first_updates": len(plain.curve),
+                        "first_steps_per_second": round(first_speed),
+                        "speedup": round(first_speed / plain_speed, 2)}
             env_speed = env_steps_per_second(env_id, config.num_envs, seed, ENV_STEPS)
             run |= {"env_steps_per_second": round(env_speed),
                     "env_ratio": round(speed / env_speed, 3)}
@@ -123,7 +130,8 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "",
         row: dict[str, Any] = {
             "runs": runs, "num_envs": config.num_envs,
             **{f"median_{key}": statistics.median(r[key] for r in runs)
-               for key in keys + (["plain_steps_per_second", "speedup"] if fast else [])},
+               for key in keys + (["plain_steps_per_second", "first_steps_per_second",
+                                   "speedup"] if fast else [])},
             "median_eval_mean": (statistics.median(r["eval_mean"] for r in runs)
                                  if target.eval_mean is not None else None),
             "target_steps_per_second": target.steps_per_second,

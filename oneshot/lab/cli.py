@@ -393,8 +393,8 @@ def _run_bench(args: argparse.Namespace) -> dict:
                                   command=args.command_line, fast=args.fast)
         for env_id, row in report["environments"].items():
             verdict = "meets" if row["meets_targets"] else "MISSES"
-            speedup = (f" (x{row['median_speedup']} the plain trainer's "
-                       f"{row['median_plain_steps_per_second']})" if args.fast else "")
+            speedup = (f" (over the first updates x{row['median_speedup']} the plain "
+                       f"trainer's {row['median_plain_steps_per_second']})" if args.fast else "")
             print(f"{env_id}: median {row['median_steps_per_second']} steps/s{speedup} "
                   f"(target {row['target_steps_per_second']}), the environment alone "
                   f"{row['median_env_steps_per_second']} steps/s, ratio {row['median_env_ratio']} "

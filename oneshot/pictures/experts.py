@@ -306,16 +306,18 @@ def trpo_bench_numbers(report: dict) -> dict[str, object]:
     return numbers
 
 
-_FAST_FIELDS = ("median_steps_per_second", "median_plain_steps_per_second", "median_speedup",
-                "median_env_ratio", "target_steps_per_second")
+_FAST_FIELDS = ("median_steps_per_second", "median_plain_steps_per_second",
+                "median_first_steps_per_second", "median_speedup", "median_env_ratio",
+                "target_steps_per_second")
 
 
 def trpo_fast_numbers(report: dict) -> dict[str, object]:
     """The numbers the appendix quotes from the fast TRPO's benchmark, by the names it glues.
 
     ``report`` is ``book/results/bench/trpo-fast.json`` (``bench trpo --fast``):
-    per environment the fast trainer's medians, the plain one's beside it and
-    their ratio (``trpo-fast-ENV-FIELD``), and for the experts' tasks the fast
+    per environment the fast trainer's medians (over the whole run and over the
+    first updates), the plain one's over those updates and the ratio
+    (``trpo-fast-ENV-FIELD``), and for the experts' tasks the fast
     experts' median test return and the verdict on the speed bound.
     """
     rows = report["environments"]
