@@ -510,6 +510,18 @@ def update_value(critic: nn.Module, optimizer, obs, targets, config: TRPOConfig,
     return loss.item()
 
 
+def flat_batch(rollout: Rollout, advantages: torch.Tensor) -> dict:
+    """The policy step's batch: a rollout's states, actions and log-probabilities in one
+    row per step, with the advantages, shaped (steps, envs), standardised."""
+    batch_size = rollout.rewards.numel()
+    return {
+        "obs": rollout.observations.reshape(batch_size, -1),
+        "actions": rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]),
+        "log_probs": rollout.log_probs.reshape(-1),
+        "advantages": normalize(advantages.reshape(-1)),
+    }
+
+
 def improve(actor: Actor, critic: nn.Module, optimizer, rollout: Rollout, config: TRPOConfig,
             rng: torch.Generator) -> dict:
     """Learn from one rollout: GAE on ``rollout.rewards``, the TRPO step, the value fit.
@@ -517,18 +529,12 @@ def improve(actor: Actor, critic: nn.Module, optimizer, rollout: Rollout, config
     Whatever the rewards are, the environment's or a learned one (GAIL, chapter 6),
     this is all TRPO does with them.
     """
-    batch_size = rollout.rewards.numel()
     with torch.no_grad():
         values = critic(rollout.observations).squeeze(-1)
         next_values = critic(rollout.next_observations).squeeze(-1)
     advantages, targets = gae(rollout.rewards, values, next_values, rollout.terminated,
                               rollout.ended, config.gamma, config.gae_lambda)
-    flat = {
-        "obs": rollout.observations.reshape(batch_size, -1),
-        "actions": rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]),
-        "log_probs": rollout.log_probs.reshape(-1),
-        "advantages": normalize(advantages.reshape(-1)),
-    }
+    flat = flat_batch(rollout, advantages)
     stats = update_policy(actor, flat, config)
     value_loss = update_value(critic, optimizer, flat["obs"], targets.reshape(-1), config, rng)
     return {**stats, "value_loss": value_loss}

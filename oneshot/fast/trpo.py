@@ -43,7 +43,7 @@ from torch import nn
 
 from oneshot import trpo
 from oneshot.envs import EnvSpaces
-from oneshot.fast.batched import ADAM_BETAS, adam
+from oneshot.fast.batched import adam, adam_corrections
 from oneshot.fast.compiled import Update, by_budget
 
 
@@ -279,6 +279,11 @@ def update_policy(actor: trpo.Actor, batch: dict, config: trpo.TRPOConfig,
     return {"accepted": False, "shrinks": config.backtrack_steps, "kl": 0.0}
 
 
+CORRECTIONS = 4096
+"""Rows of Adam's bias corrections a critic makes at first (``batched.adam_corrections``),
+doubled whenever its steps reach them."""
+
+
 def value_update(network: Network, flat: torch.Tensor, moments: torch.Tensor,
                  correction: torch.Tensor, obs: torch.Tensor, targets: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -307,6 +312,7 @@ class Critic:
         self.flat = nn.utils.parameters_to_vector(critic.parameters()).detach().clone()
         self.moments = torch.zeros(2, self.network.count)
         self.learning_rate, self.steps = learning_rate, 0
+        self.corrections = adam_corrections(CORRECTIONS, learning_rate)
         self.update = Update(partial(value_update, self.network), compile,
                              key=repr(self.network.sizes))
 
@@ -316,11 +322,10 @@ class Critic:
 
     def step(self, obs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """One :func:`value_update` on a minibatch; its loss."""
+        if self.steps == len(self.corrections):  # a run's length is not known here: grow
+            self.corrections = adam_corrections(2 * self.steps, self.learning_rate)
+        correction = self.corrections[self.steps]
         self.steps += 1
-        beta1, beta2 = ADAM_BETAS
-        # torch.optim.Adam's scalars: computed in float64, rounded to float32 with the weights
-        correction = torch.tensor([self.learning_rate / (1 - beta1 ** self.steps),
-                                   math.sqrt(1 - beta2 ** self.steps)]).float()
         self.flat, self.moments, loss = self.update(self.flat, self.moments, correction, obs,
                                                     targets)
         return loss
@@ -375,12 +380,7 @@ class Improver:
         advantages, targets = (torch.from_numpy(a) for a in gae(
             rollout.rewards.numpy(), values.numpy(), next_values.numpy(),
             rollout.terminated.numpy(), rollout.ended.numpy(), config.gamma, config.gae_lambda))
-        flat = {
-            "obs": rollout.observations.reshape(batch_size, -1),
-            "actions": rollout.actions.reshape(batch_size, *rollout.actions.shape[2:]),
-            "log_probs": rollout.log_probs.reshape(-1),
-            "advantages": trpo.normalize(advantages.reshape(-1)),
-        }
+        flat = trpo.flat_batch(rollout, advantages)
         if self.room is None or self.room.rows != batch_size:
             self.room = Room(network_of(actor.net), batch_size)
         stats = update_policy(actor, flat, config, self.room)

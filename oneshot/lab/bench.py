@@ -17,6 +17,7 @@ import torch
 from oneshot import trpo
 from oneshot.envs import make_vector_env
 from oneshot.evaluate import EPISODES, TEST_SEED, episode_seeds, evaluate, training_resets
+from oneshot.fast import trpo as fast_trpo
 from oneshot.lab.provenance import run_record
 
 
@@ -90,8 +91,6 @@ def bench_trpo(repeats: int = 3, progress: bool = False, command: str = "",
     its whole budget, if shorter), so that each repeat also gives the speed-up: the fast
     run's rate over those same first updates against the plain one's.
     """
-    from oneshot.fast import trpo as fast_trpo
-
     torch.set_num_threads(1)  # as every training run does (oneshot.envs.seed_everything)
     report: dict[str, Any]  # a JSON report: values of every kind
     report = {"benchmark": "trpo-fast" if fast else "trpo", "provenance": run_record(command),
