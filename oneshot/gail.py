@@ -265,16 +265,18 @@ class GAILResult:
         return self.agent.policy()
 
 
-def train(config: GAILConfig, demos: Demonstrations, progress: bool = False) -> GAILResult:
+def train(config: GAILConfig, demos: Demonstrations, progress: bool = False,
+          engine: trpo.Engine | None = None) -> GAILResult:
     """Imitate ``demos`` (one demonstration, or several) by GAIL; deterministic per seed.
 
     ``trpo.train`` draws the policy as it draws an expert's, then D
-    (:class:`AdversarialReward`), and learns from D's reward.
+    (:class:`AdversarialReward`), and learns from D's reward, on ``engine``
+    (``trpo.train``'s: None is chapter 2's plain functions).
     """
     check_demonstrations(demos, config.env_id)
     assert config.policy is not None  # GAILConfig.__post_init__ always fills it in
     agent = trpo.train(config.policy, progress=progress,
-                       reward=partial(AdversarialReward, config, demos))
+                       reward=partial(AdversarialReward, config, demos), engine=engine)
     assert isinstance(agent.learned_reward, AdversarialReward)  # the reward made just above
     return GAILResult(config, agent, agent.learned_reward.discriminator)
 

@@ -7,6 +7,7 @@ from oneshot import gail, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import evaluate
+from oneshot.fast import trpo as fast_trpo
 from oneshot.lab import shipped
 from oneshot.policies import RandomPolicy
 from oneshot.storage.checkpoints import save_checkpoint
@@ -206,3 +207,30 @@ def test_the_committed_gail_policies_still_load():
         for seed in reproduce.training_seeds(reproduce.FULL):
             path = results_dir() / "reproduction" / "policies" / env_id / f"gail_seed{seed}.pt"
             assert callable(gail.load_policy(path, env_id))
+
+
+def test_on_the_fast_engine_trpo_sees_d_rewards_too(demo, monkeypatch):
+    seen, collect, advantages = [], fast_trpo.collect_rollout, fast_trpo.gae
+    rollouts = []
+
+    def collect_spy(*args):
+        rollout, obs = collect(*args)
+        rollouts.append(rollout)
+        return rollout, obs
+
+    def gae_spy(rewards, *args):
+        seen.append(rewards.copy())
+        return advantages(rewards, *args)
+
+    monkeypatch.setattr(fast_trpo, "collect_rollout", collect_spy)
+    monkeypatch.setattr(fast_trpo, "gae", gae_spy)
+    config = _tiny(total_steps=1024, reward="gail")
+    assert config.policy is not None
+    result = gail.train(config, demo, engine=fast_trpo.engine(config.policy))
+    (rollout,), (rewards,) = rollouts, seen
+    d = result.discriminator
+    pairs = d.encode(torch.as_tensor(rollout.raw_observations).reshape(1024, -1),
+                     rollout.actions.reshape(1024))
+    with torch.no_grad():
+        expected = -torch.log1p(-torch.sigmoid(d(pairs))).reshape(256, 4)
+    torch.testing.assert_close(torch.from_numpy(rewards), expected)

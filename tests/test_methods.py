@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 import torch
 
-from oneshot import gan
+from oneshot import gan, trpo
 from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.fast import gan as fast_gan
-from oneshot.lab import methods, shipped
+from oneshot.fast import trpo as fast_trpo
+from oneshot.lab import methods, reproduce, shipped
+from oneshot.lab.sweeps import Worker
 from oneshot.policies import RandomPolicy
 from oneshot.symmetry import augment, mirror
 
@@ -55,3 +57,26 @@ def test_every_checkpoint_kind_and_name_has_one_loader():
     assert expert(np.zeros((2, 3), dtype=np.float32)).shape == (2, 1)
     with pytest.raises(OneshotError, match="neither 'random', 'expert' nor an existing file"):
         methods.load_policy("nowhere.pt", ENV)
+
+
+def test_the_lab_trains_every_trpo_learner_on_the_fast_engine(tmp_path, monkeypatch):
+    made = []
+
+    def engine_spy(config, compile=None):
+        made.append(config)
+        return engine(config, compile)
+
+    engine = fast_trpo.engine
+    monkeypatch.setattr(fast_trpo, "engine", engine_spy)
+    env_id = "CartPole-v1"
+    cartpole = Demonstration.load(shipped.demo_path(env_id), env_id)
+    gail_run, _ = methods.train_gail(env_id, [cartpole], 3, 1024, tmp_path / "g.pt", {},
+                                     episodes=1)
+    expert, _ = methods.train_expert(env_id, 4, 1024, tmp_path / "e.pt", {}, episodes=1)
+    timed = reproduce.trpo_timing_task({"env": env_id, "run": 5, "steps": 1024}, {},
+                                       Worker(tmp_path, threads=1, progress=False))
+    assert made == [gail_run.config.policy, expert.config,
+                    trpo.default_config(env_id, seed=5, total_steps=1024)]
+    assert timed["measured_iterations"] == 2048  # one batch of 8 copies × 256 steps
+    for learner in ("trpo", "gail"):  # the key says which engine made a record
+        assert methods.learner_config(learner, env_id, 0, None)["engine"] == methods.ENGINE

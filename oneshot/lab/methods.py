@@ -37,6 +37,7 @@ from oneshot.evaluate import (
 )
 from oneshot.fast import bc as fast_bc
 from oneshot.fast import gan as fast_gan
+from oneshot.fast import trpo as fast_trpo
 from oneshot.lab import shipped
 from oneshot.lab.sweeps import Unit, Worker
 from oneshot.policies import Policy, RandomPolicy
@@ -53,6 +54,13 @@ IMITATORS = {"gan": (gan, fast_gan), "bc": (bc, fast_bc)}
 CHECKPOINT_LOADERS: dict[str, Callable[[Path, str], Policy]] = {
     "trpo": trpo.load_expert, "generator": generator.load_policy, "gail": gail.load_policy}
 """Which loader reads a checkpoint of each kind (``oneshot.storage.checkpoints``)."""
+
+
+ENGINE = "fast"
+"""The TRPO engine every expert, GAIL run and timed TRPO run here trains on:
+``oneshot.fast.trpo``'s, chapter 2's algorithm with its costs paid as the
+appendix's "The fast TRPO" says.  :func:`learner_config` puts it in a unit's
+key, so that a record the plain engine made is never taken for its run."""
 
 
 def _imitator(method: str):
@@ -80,6 +88,7 @@ def learner_config(learner: str, env_id: str, seed: int, steps: int | None) -> d
     for name, value in trpo.ADDED_SETTINGS.items():
         if policy[name] == value:
             del policy[name]
+    config["engine"] = ENGINE
     first_reset = training_resets(seed, policy["num_envs"])[0]
     if first_reset != seed * MAX_ENVS:
         # the seeds whose block of resets moved off the evaluation episodes: their older
@@ -114,9 +123,10 @@ def train_expert(env_id: str, seed: int, steps: int | None, expert_file: Path,
                  progress: bool = False) -> tuple[trpo.TRPOResult, Evaluation]:
     """Train a TRPO expert (chapter 2) for ``steps`` (None: the tuned budget), evaluate its
     deterministic policy over ``episodes`` episodes from ``reset(seed=evaluation_seed)``, and
-    save it to ``expert_file``."""
+    save it to ``expert_file``.  It trains on :data:`ENGINE`."""
     budget = {} if steps is None else {"total_steps": steps}
-    result = trpo.train(trpo.default_config(env_id, seed=seed, **budget), progress=progress)
+    config = trpo.default_config(env_id, seed=seed, **budget)
+    result = trpo.train(config, progress=progress, engine=fast_trpo.engine(config))
     evaluation = evaluate(env_id, result.policy(), episodes=episodes, seed=evaluation_seed,
                           progress=progress)
     trpo.save_expert(result, expert_file, provenance)
@@ -129,10 +139,12 @@ def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: in
                ) -> tuple[gail.GAILResult, Evaluation]:
     """Imitate ``demos`` by GAIL (chapter 6) for ``steps`` environment steps (None: the
     expert's budget), evaluate the policy over ``episodes`` episodes from
-    ``reset(seed=evaluation_seed)``, and save it."""
+    ``reset(seed=evaluation_seed)``, and save it.  Its TRPO runs on :data:`ENGINE`."""
     budget = {} if steps is None else {"total_steps": steps}
-    result = gail.train(gail.default_config(env_id, seed=seed, **budget), list(demos),
-                        progress=progress)
+    config = gail.default_config(env_id, seed=seed, **budget)
+    assert config.policy is not None  # GAILConfig.__post_init__ always fills it in
+    result = gail.train(config, list(demos), progress=progress,
+                        engine=fast_trpo.engine(config.policy))
     evaluation = evaluate(env_id, result.policy(), episodes=episodes, seed=evaluation_seed,
                           progress=progress)
     gail.save_policy(result, policy_file, provenance)

@@ -37,6 +37,7 @@ from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, episode_seeds, evaluate_on, return_statistics
 from oneshot.fast import gan as fast_gan
+from oneshot.fast import trpo as fast_trpo
 from oneshot.lab import methods, reporting, shipped, study
 from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
 from oneshot.policies import Policy
@@ -274,10 +275,11 @@ def optimal_task(settings: dict, inputs: dict, worker: Worker) -> dict:
 
 
 def trpo_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
-    """One timed TRPO run of ``settings['steps']`` steps, extrapolated to Table 2's 10^7."""
+    """One timed TRPO run of ``settings['steps']`` steps, extrapolated to Table 2's 10^7,
+    on ``oneshot.lab.methods.ENGINE`` as the GAN's timed runs are on its fast trainer."""
     config = trpo.default_config(settings["env"], seed=settings["run"],
                                  total_steps=settings["steps"])
-    result = trpo.train(config, progress=worker.progress)
+    result = trpo.train(config, progress=worker.progress, engine=fast_trpo.engine(config))
     return _timing("trpo", settings["run"], result.steps, result.seconds)
 
 
