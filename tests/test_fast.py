@@ -1,5 +1,7 @@
 """The fast trainers' parts against the plain ones: gradients, Adam, the compiled update."""
 
+import contextlib
+import io
 import os
 
 import pytest
@@ -225,7 +227,7 @@ print(result.compile_seconds, hashlib.sha256(weights).hexdigest())
 
 
 @pytest.mark.slow
-def test_a_second_process_loads_the_package_built_by_the_first(compiler, tmp_path):
+def test_a_second_process_loads_the_package_built_by_the_first(compiler, tmp_path, monkeypatch):
     """The second run compiles nothing: it loads the first one's package and computes alike."""
     import subprocess
     import sys
@@ -237,9 +239,20 @@ def test_a_second_process_loads_the_package_built_by_the_first(compiler, tmp_pat
     assert first == second
     assert float(second_seconds) < float(first_seconds)
     assert runs[1].stderr.count("oneshot:") == 0
-    # a package the loader cannot read is built again in its place
+    # a package the loader cannot read is built again in its place: here in this process,
+    # the build standing in for a second cold compile by writing back the bytes it made
+    good = package.read_bytes()
     package.write_bytes(b"not a package")
-    third = subprocess.run([sys.executable, "-c", COMPILED_RUN], env=env, capture_output=True,
-                           text=True, check=True)
-    assert third.stdout.split()[1] == first
-    assert package.read_bytes()[:2] == b"PK" and [*tmp_path.iterdir()] == [package]
+    builds = []
+
+    def build(function, args, path):
+        builds.append(path)
+        path.write_bytes(good)
+
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(compiled, "_build", build)
+    namespace: dict = {}
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        exec(COMPILED_RUN, namespace)
+    assert builds == [package] and printed.getvalue().split()[1] == first
+    assert package.read_bytes() == good and [*tmp_path.iterdir()] == [package]

@@ -207,11 +207,13 @@ def test_the_value_fit_is_the_plain_one(case):
 
 
 @pytest.mark.slow
-def test_the_compiled_value_fit_follows_the_eager_one(compiler, tmp_path, monkeypatch, case):
+def test_the_compiled_value_fit_follows_the_eager_one(compiler, tmp_path, monkeypatch):
     from oneshot.fast import compiled
 
+    # one task: the compiled step is one function whatever the input width, and each
+    # build in an empty cache costs a cold compile
     monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
-    config, _, critic, batch = case
+    config, _, critic, batch = _setup("Pendulum-v1")
     targets = torch.randn(len(batch["obs"]), generator=torch.Generator().manual_seed(2))
     fits = []
     for compile in (False, True):

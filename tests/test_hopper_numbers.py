@@ -82,14 +82,14 @@ def test_gail_crossings_are_the_first_logged_step_at_the_target(committed: Commi
 def test_the_checks_numbers_on_made_up_rows(committed: Committed) -> None:
     expert = committed.expert_mean
     gail = {**committed.rows["gail"], "seed_means": [expert, 0.8 * expert, TARGET * expert],
-            "returns": [[expert, expert], [0.1 * expert, expert], [expert, 0.5 * expert]],
+            "returns": [[expert, expert], [0.1 * expert, expert], [expert, 0.05 * expert]],
             "ci95": [0.5 * expert, 0.95 * expert]}
     made = _with_rows(committed, gail=gail,
                       trpo={**committed.rows["trpo"], "ci95": [0.96 * expert, expert]})
     assert hopper_numbers.gail_seeds_met(made) == 2  # the third seed is on the bar
-    assert hopper_numbers.gail_lowest_seed_worst(made) == 0.1 * expert
+    assert hopper_numbers.gail_worst_episode(made) == 0.05 * expert  # not the lowest seed's
     assert hopper_numbers.gail_episode_spreads(made) == [0.0, pytest.approx(0.45 * expert),
-                                                         pytest.approx(0.25 * expert)]
+                                                         pytest.approx(0.475 * expert)]
     assert not hopper_numbers.intervals_overlap(made, "gail", "trpo")
     touching = _with_rows(made, gail={**gail, "ci95": [0.5 * expert, 0.96 * expert]})
     assert hopper_numbers.intervals_overlap(touching, "gail", "trpo")

@@ -201,15 +201,15 @@ def gail_episode_spreads(c: Committed) -> list[float]:
     return [float(np.std(returns)) for returns in c.rows["gail"]["returns"]]
 
 
-def gail_lowest_seed_worst(c: Committed) -> float:
-    """The worst test episode of GAIL's lowest-scoring seed."""
-    gail = c.rows["gail"]
-    return float(min(gail["returns"][int(np.argmin(gail["seed_means"]))]))
+def gail_worst_episode(c: Committed) -> float:
+    """The worst test episode of any of GAIL's training seeds."""
+    return float(min(min(returns) for returns in c.rows["gail"]["returns"]))
 
 
 def gail_numbers(c: Committed) -> dict[str, object]:
     """GAIL's numbers the text quotes: its budget against the paper's, the final training
-    returns, when the seeds pass the target, how many meet it and the steadiest spread."""
+    returns, when the seeds pass the target, how many meet it, the seeds' spreads over the
+    episodes and the worst episode."""
     finals = [run[-1]["mean_return"] for run in c.rows["gail"]["curves"]]
     crossed = [step for step in gail_crossings(c) if step is not None]
     paper = published.anchor("GAIL").env_steps
@@ -220,7 +220,9 @@ def gail_numbers(c: Committed) -> dict[str, object]:
             "gail_final_low": min(finals), "gail_final_high": max(finals),
             "gail_cross_low": min(crossed), "gail_cross_high": max(crossed),
             "gail_seeds_met": gail_seeds_met(c),
-            "gail_steadiest_std": min(gail_episode_spreads(c))}
+            "gail_steadiest_std": min(gail_episode_spreads(c)),
+            "gail_widest_std": max(gail_episode_spreads(c)),
+            "gail_worst_episode": gail_worst_episode(c)}
 
 
 def demo_counts(c: Committed) -> study.Ablation:
