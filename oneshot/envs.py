@@ -147,6 +147,30 @@ def make_vector_env(env_id: str, num_envs: int) -> gym.vector.SyncVectorEnv | Ar
     )
 
 
+def step_running(envs: gym.vector.SyncVectorEnv | ArrayVectorEnv, actions: np.ndarray,
+                 running: np.ndarray, obs: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One step of the copies of :func:`make_vector_env` that are still ``running``: the
+    observations, rewards, terminations and truncations, those of a stopped copy being its
+    last observation, 0 and False.
+
+    For evaluation, which plays each copy's one episode and ignores what follows: a
+    ``SyncVectorEnv`` would step every copy, so the slowest episode would cost as many
+    simulator steps in every copy as in its own.  A copy's step is the very call
+    ``SyncVectorEnv`` makes, so each episode is the same.  Array environments step
+    every copy at once at no extra cost, and do.
+    """
+    if isinstance(envs, ArrayVectorEnv):
+        obs, reward, terminated, truncated, _ = envs.step(actions)
+        return obs, reward, terminated, truncated
+    obs = obs.copy()
+    reward = np.zeros(len(running))
+    terminated, truncated = np.zeros(len(running), bool), np.zeros(len(running), bool)
+    for i in np.flatnonzero(running):
+        obs[i], reward[i], terminated[i], truncated[i], _ = envs.envs[i].step(actions[i])
+    return obs, reward, terminated, truncated
+
+
 def seed_everything(seed: int, threads: int = 1) -> None:
     """Seed python, numpy and torch, and fix torch's thread count.
 

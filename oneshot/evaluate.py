@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
-from oneshot.envs import make_vector_env
+from oneshot.envs import make_vector_env, step_running
 from oneshot.errors import OneshotError
 from oneshot.policies import Policy
 
@@ -110,8 +110,8 @@ def evaluate(
     """Run ``policy`` for ``episodes`` episodes seeded ``seed, seed+1, ...``.
 
     Up to 100 episodes run at once in one vector environment; each episode
-    counts until its own termination or truncation, and what the vector
-    environment does with that slot afterwards is ignored.
+    counts until its own termination or truncation, after which its copy is
+    no longer stepped (``oneshot.envs.step_running``).
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise OneshotError(f"number of episodes must be a positive integer, got {episodes!r}")
@@ -132,7 +132,7 @@ def evaluate(
             actions = np.asarray(policy(obs))
             if actions.dtype.kind == "f" and not np.isfinite(actions).all():
                 raise OneshotError("the policy returned NaN or infinite actions")
-            obs, reward, terminated, truncated, _ = envs.step(actions)
+            obs, reward, terminated, truncated = step_running(envs, actions, running, obs)
             returns[wave][running] += reward[running]
             lengths[wave][running] += 1
             finished = running & (terminated | truncated)

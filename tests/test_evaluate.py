@@ -1,9 +1,12 @@
 import numpy as np
 import pytest
 
+from oneshot import results_dir
 from oneshot.demos import record_demonstration
+from oneshot.envs import make_vector_env, step_running
 from oneshot.errors import OneshotError
-from oneshot.evaluate import episode_seeds, evaluate, evaluate_on
+from oneshot.evaluate import TEST_SEED, episode_seeds, evaluate, evaluate_on
+from oneshot.lab import methods
 from oneshot.policies import RandomPolicy
 from tests.conftest import lean_policy
 
@@ -51,3 +54,49 @@ def test_pendulum_episodes_run_to_the_horizon():
 def test_bad_episode_counts(episodes):
     with pytest.raises(OneshotError, match="positive integer"):
         evaluate("CartPole-v1", lean_policy, episodes=episodes)
+
+
+def _every_copy_stepped(env_id, policy, episodes, seed):
+    """The evaluation loop that steps every copy until the last episode ends."""
+    envs = make_vector_env(env_id, episodes)
+    obs, _ = envs.reset(seed=[seed + i for i in range(episodes)])
+    returns, lengths = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
+    running = np.ones(episodes, dtype=bool)
+    while running.any():
+        obs, reward, terminated, truncated, _ = envs.step(np.asarray(policy(obs)))
+        returns[running] += reward[running]
+        lengths[running] += 1
+        running &= ~(terminated | truncated)
+    envs.close()
+    return returns, lengths
+
+
+def test_a_mujoco_evaluation_plays_each_episode_as_every_copy_stepped_would():
+    # a clone that falls early in some episodes and hops on in others: copies stop apart
+    clone = methods.load_policy(
+        str(results_dir() / "hopper" / "policies" / "Hopper-v5" / "bc_seed1000.pt"),
+        "Hopper-v5")
+    played = evaluate("Hopper-v5", clone, episodes=12, seed=TEST_SEED)
+    returns, lengths = _every_copy_stepped("Hopper-v5", clone, 12, TEST_SEED)
+    assert lengths.min() < 0.5 * lengths.max(), lengths
+    np.testing.assert_array_equal(played.lengths, lengths)
+    np.testing.assert_array_equal(played.returns, returns)
+
+
+def test_a_stopped_copy_is_not_stepped(monkeypatch):
+    envs, alike = make_vector_env("Hopper-v5", 3), make_vector_env("Hopper-v5", 3)
+    obs, _ = envs.reset(seed=[7, 8, 9])
+    alike.reset(seed=[7, 8, 9])
+    actions = np.full((3, 3), 0.3, dtype=np.float32)
+
+    def refuse(action):
+        raise AssertionError("a stopped copy was stepped")
+
+    monkeypatch.setattr(envs.envs[1], "step", refuse)
+    running = np.array([True, False, True])
+    stepped, reward, terminated, truncated = step_running(envs, actions, running, obs)
+    expected, expected_reward, *_ = alike.step(actions)
+    np.testing.assert_array_equal(stepped[[0, 2]], expected[[0, 2]])
+    np.testing.assert_array_equal(reward[[0, 2]], expected_reward[[0, 2]])
+    np.testing.assert_array_equal(stepped[1], obs[1])
+    assert reward[1] == 0 and not terminated[1] and not truncated[1]
