@@ -157,8 +157,10 @@ def step_running(envs: gym.vector.SyncVectorEnv | ArrayVectorEnv, actions: np.nd
     For evaluation, which plays each copy's one episode and ignores what follows: a
     ``SyncVectorEnv`` would step every copy, so the slowest episode would cost as many
     simulator steps in every copy as in its own.  A copy's step is the very call
-    ``SyncVectorEnv`` makes, so each episode is the same.  Array environments step
-    every copy at once at no extra cost, and do.
+    ``SyncVectorEnv`` makes, so each episode is the same, provided the policy computes
+    each row of ``actions`` from its own observation alone (every policy here does).
+    Array environments step every copy at once at no extra cost, and do: there a
+    stopped copy's values are its next episode's, which the caller ignores as well.
     """
     if isinstance(envs, ArrayVectorEnv):
         obs, reward, terminated, truncated, _ = envs.step(actions)

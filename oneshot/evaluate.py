@@ -130,7 +130,11 @@ def evaluate(
         wave = slice(start, start + count)
         while running.any():
             actions = np.asarray(policy(obs))
-            if actions.dtype.kind == "f" and not np.isfinite(actions).all():
+            if len(actions) != count:
+                raise OneshotError(f"the policy returned {len(actions)} actions for "
+                                   f"{count} observations")
+            # a stopped copy holds its last observation, which no episode acts on
+            if actions.dtype.kind == "f" and not np.isfinite(actions[running]).all():
                 raise OneshotError("the policy returned NaN or infinite actions")
             obs, reward, terminated, truncated = step_running(envs, actions, running, obs)
             returns[wave][running] += reward[running]

@@ -668,8 +668,8 @@ def train(config: TRPOConfig, progress: bool = False,
     shares the run's random number generator; the policy then learns from
     the rewards it returns and never from the environment's, which are only
     summed into the curve's true returns.  ``engine`` is how each update
-    gathers and learns: None, this module's own functions, which made every
-    committed run.
+    gathers and learns: None, this module's own functions, which trained the
+    shipped experts.
     """
     if engine is None:  # looked up now, so that a test's spy on either is the one called
         engine = Engine(collect_rollout, improve)

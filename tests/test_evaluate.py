@@ -95,8 +95,10 @@ def test_a_stopped_copy_is_not_stepped(monkeypatch):
     monkeypatch.setattr(envs.envs[1], "step", refuse)
     running = np.array([True, False, True])
     stepped, reward, terminated, truncated = step_running(envs, actions, running, obs)
-    expected, expected_reward, *_ = alike.step(actions)
+    expected, expected_reward, expected_terminated, expected_truncated, _ = alike.step(actions)
     np.testing.assert_array_equal(stepped[[0, 2]], expected[[0, 2]])
     np.testing.assert_array_equal(reward[[0, 2]], expected_reward[[0, 2]])
+    np.testing.assert_array_equal(terminated[[0, 2]], expected_terminated[[0, 2]])
+    np.testing.assert_array_equal(truncated[[0, 2]], expected_truncated[[0, 2]])
     np.testing.assert_array_equal(stepped[1], obs[1])
     assert reward[1] == 0 and not terminated[1] and not truncated[1]

@@ -241,6 +241,7 @@ def test_a_second_process_loads_the_package_built_by_the_first(compiler, tmp_pat
     assert runs[1].stderr.count("oneshot:") == 0
     # a package the loader cannot read is built again in its place: here in this process,
     # the build standing in for a second cold compile by writing back the bytes it made
+    # (the first process above ran the real build, whose rename into place is atomic)
     good = package.read_bytes()
     package.write_bytes(b"not a package")
     builds = []

@@ -60,14 +60,20 @@ def test_every_checkpoint_kind_and_name_has_one_loader():
 
 
 def test_the_lab_trains_every_trpo_learner_on_the_fast_engine(tmp_path, monkeypatch):
-    made = []
+    made, used = [], []
 
     def engine_spy(config, compile=None):
         made.append(config)
-        return engine(config, compile)
+        used.append(engine(config, compile))
+        return used[-1]
 
-    engine = fast_trpo.engine
+    def train_spy(config, progress=False, reward=None, engine=None):
+        assert engine is used[-1], "trpo.train is not given the engine just made"
+        return train(config, progress, reward, engine)
+
+    engine, train = fast_trpo.engine, trpo.train
     monkeypatch.setattr(fast_trpo, "engine", engine_spy)
+    monkeypatch.setattr(trpo, "train", train_spy)
     env_id = "CartPole-v1"
     cartpole = Demonstration.load(shipped.demo_path(env_id), env_id)
     gail_run, _ = methods.train_gail(env_id, [cartpole], 3, 1024, tmp_path / "g.pt", {},

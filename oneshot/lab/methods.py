@@ -57,10 +57,16 @@ CHECKPOINT_LOADERS: dict[str, Callable[[Path, str], Policy]] = {
 
 
 ENGINE = "fast"
-"""The TRPO engine every expert, GAIL run and timed TRPO run here trains on:
-``oneshot.fast.trpo``'s, chapter 2's algorithm with its costs paid as the
-appendix's "The fast TRPO" says.  :func:`learner_config` puts it in a unit's
-key, so that a record the plain engine made is never taken for its run."""
+"""The TRPO engine of every expert, GAIL run and timed TRPO run the lab trains
+(:func:`trpo_engine`): ``oneshot.fast.trpo``'s, chapter 2's algorithm with its
+costs paid as the appendix's "The fast TRPO" says.  :func:`learner_config` puts
+it in a unit's key, so that a record the plain engine made is never taken for
+its run.  The shipped experts were trained by the plain engine."""
+
+
+def trpo_engine(config: trpo.TRPOConfig) -> trpo.Engine:
+    """A fresh :data:`ENGINE` for one run of ``config``: the one place the lab makes it."""
+    return fast_trpo.engine(config)
 
 
 def _imitator(method: str):
@@ -126,7 +132,7 @@ def train_expert(env_id: str, seed: int, steps: int | None, expert_file: Path,
     save it to ``expert_file``.  It trains on :data:`ENGINE`."""
     budget = {} if steps is None else {"total_steps": steps}
     config = trpo.default_config(env_id, seed=seed, **budget)
-    result = trpo.train(config, progress=progress, engine=fast_trpo.engine(config))
+    result = trpo.train(config, progress=progress, engine=trpo_engine(config))
     evaluation = evaluate(env_id, result.policy(), episodes=episodes, seed=evaluation_seed,
                           progress=progress)
     trpo.save_expert(result, expert_file, provenance)
@@ -144,7 +150,7 @@ def train_gail(env_id: str, demos: Sequence[Demonstration], seed: int, steps: in
     config = gail.default_config(env_id, seed=seed, **budget)
     assert config.policy is not None  # GAILConfig.__post_init__ always fills it in
     result = gail.train(config, list(demos), progress=progress,
-                        engine=fast_trpo.engine(config.policy))
+                        engine=trpo_engine(config.policy))
     evaluation = evaluate(env_id, result.policy(), episodes=episodes, seed=evaluation_seed,
                           progress=progress)
     gail.save_policy(result, policy_file, provenance)

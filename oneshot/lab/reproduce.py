@@ -37,7 +37,6 @@ from oneshot.demos import Demonstration
 from oneshot.errors import OneshotError
 from oneshot.evaluate import TEST_SEED, episode_seeds, evaluate_on, return_statistics
 from oneshot.fast import gan as fast_gan
-from oneshot.fast import trpo as fast_trpo
 from oneshot.lab import methods, reporting, shipped, study
 from oneshot.lab.sweeps import Executor, Sweep, Unit, Worker, read_record
 from oneshot.policies import Policy
@@ -276,10 +275,12 @@ def optimal_task(settings: dict, inputs: dict, worker: Worker) -> dict:
 
 def trpo_timing_task(settings: dict, inputs: dict, worker: Worker) -> dict:
     """One timed TRPO run of ``settings['steps']`` steps, extrapolated to Table 2's 10^7,
-    on ``oneshot.lab.methods.ENGINE`` as the GAN's timed runs are on its fast trainer."""
+    on ``oneshot.lab.methods.ENGINE``, the engine GAIL's runs train on; at this length its
+    value fit runs uncompiled (``oneshot.fast.compiled.by_budget``)."""
     config = trpo.default_config(settings["env"], seed=settings["run"],
                                  total_steps=settings["steps"])
-    result = trpo.train(config, progress=worker.progress, engine=fast_trpo.engine(config))
+    result = trpo.train(config, progress=worker.progress,
+                        engine=methods.trpo_engine(config))
     return _timing("trpo", settings["run"], result.steps, result.seconds)
 
 
