@@ -94,6 +94,15 @@ def test_training_repeats_and_never_learns_from_the_environment_reward(demo, mon
             != [c["mean_return"] for c in first.agent.curve])
 
 
+def _d_rewards(result: gail.GAILResult, rollout: trpo.Rollout) -> torch.Tensor:
+    """-log(1 - D) on a one-update rollout's own pairs (1,024 of them, 256 steps x 4)."""
+    d = result.discriminator
+    pairs = d.encode(torch.as_tensor(rollout.raw_observations).reshape(1024, -1),
+                     rollout.actions.reshape(1024))
+    with torch.no_grad():
+        return -torch.log1p(-torch.sigmoid(d(pairs))).reshape(256, 4)
+
+
 def test_the_rewards_trpo_sees_are_read_off_d(demo, monkeypatch):
     rollouts, seen = [], []
     collect, advantages = trpo.collect_rollout, trpo.gae
@@ -112,12 +121,7 @@ def test_the_rewards_trpo_sees_are_read_off_d(demo, monkeypatch):
     result = gail.train(_tiny(total_steps=1024, reward="gail"), demo)  # one iteration
     (rollout,), (rewards,) = rollouts, seen
     assert torch.equal(rollout.rewards, torch.ones_like(rollout.rewards)), "CartPole pays 1"
-    d = result.discriminator
-    pairs = d.encode(torch.as_tensor(rollout.raw_observations).reshape(1024, -1),
-                     rollout.actions.reshape(1024))
-    with torch.no_grad():
-        expected = -torch.log1p(-torch.sigmoid(d(pairs))).reshape(256, 4)
-    torch.testing.assert_close(rewards, expected)
+    torch.testing.assert_close(rewards, _d_rewards(result, rollout))
     assert not torch.equal(rewards, rollout.rewards)
 
 
@@ -228,9 +232,4 @@ def test_on_the_fast_engine_trpo_sees_d_rewards_too(demo, monkeypatch):
     assert config.policy is not None
     result = gail.train(config, demo, engine=fast_trpo.engine(config.policy))
     (rollout,), (rewards,) = rollouts, seen
-    d = result.discriminator
-    pairs = d.encode(torch.as_tensor(rollout.raw_observations).reshape(1024, -1),
-                     rollout.actions.reshape(1024))
-    with torch.no_grad():
-        expected = -torch.log1p(-torch.sigmoid(d(pairs))).reshape(256, 4)
-    torch.testing.assert_close(torch.from_numpy(rewards), expected)
+    torch.testing.assert_close(torch.from_numpy(rewards), _d_rewards(result, rollout))

@@ -211,6 +211,7 @@ def gail_numbers(c: Committed) -> dict[str, object]:
     returns, when the seeds pass the target, how many meet it, the seeds' spreads over the
     episodes and the worst episode."""
     finals = [run[-1]["mean_return"] for run in c.rows["gail"]["curves"]]
+    spreads = gail_episode_spreads(c)
     crossed = [step for step in gail_crossings(c) if step is not None]
     paper = published.anchor("GAIL").env_steps
     if paper is None:
@@ -220,8 +221,7 @@ def gail_numbers(c: Committed) -> dict[str, object]:
             "gail_final_low": min(finals), "gail_final_high": max(finals),
             "gail_cross_low": min(crossed), "gail_cross_high": max(crossed),
             "gail_seeds_met": gail_seeds_met(c),
-            "gail_steadiest_std": min(gail_episode_spreads(c)),
-            "gail_widest_std": max(gail_episode_spreads(c)),
+            "gail_steadiest_std": min(spreads), "gail_widest_std": max(spreads),
             "gail_worst_episode": gail_worst_episode(c)}
 
 
