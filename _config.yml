@@ -50,8 +50,10 @@ sphinx:
     - sphinx_exercise
   # site_fixes: see its docstring (a duplicated inline script of Sphinx 7 that
   # raised a page error, and a Font Awesome CDN link in matplotlib animations).
+  # site_speed: each page a numbered reference points into is unpickled once.
   local_extensions:
     site_fixes: book/_ext
+    site_speed: book/_ext
   config:
     bibtex_reference_style: author_year
     html_show_copyright: true
