@@ -134,10 +134,14 @@ def test_without_a_compiler_training_falls_back_to_eager_with_one_line(
         capfd, monkeypatch, tmp_path, cartpole_demo):
     monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))  # no package of an earlier run
     monkeypatch.setattr(compiled, "_warned", False)
-    monkeypatch.setattr(torch._inductor.config.cpp, "cxx", ("/nonexistent/g++",))
     config = gan.default_config("CartPole-v1", samples=2_037, window=10, windows_per_update=4)
-    fallen = fast_gan.train(config, cartpole_demo, [0], compile=True)
-    again = fast_gan.train(config, cartpole_demo, [0], compile=True)
+    # inductor's own patch: monkeypatch's undo left cpp.cxx missing, and every later build in
+    # this test's process failed
+    compilers = torch._inductor.config.cpp.cxx
+    with torch._inductor.config.patch({"cpp.cxx": ("/nonexistent/g++",)}):
+        fallen = fast_gan.train(config, cartpole_demo, [0], compile=True)
+        again = fast_gan.train(config, cartpole_demo, [0], compile=True)
+    assert torch._inductor.config.cpp.cxx == compilers
     lines = [line for line in capfd.readouterr().err.splitlines() if line.startswith("oneshot:")]
     assert len(lines) == 1 and "training eagerly" in lines[0] and "C++ compiler" in lines[0]
     eager = fast_gan.train(config, cartpole_demo, [0], compile=False)
