@@ -26,8 +26,12 @@ from sphinx.environment import BuildEnvironment
 class NumrefTargetsReadOnce(StandardDomain):
     """The standard domain, with a numbered reference's target page read once per build."""
 
+    def __init__(self, env: BuildEnvironment) -> None:
+        super().__init__(env)
+        self._target_pages: dict[str, nodes.document] = {}
+
     def _resolve_numref_xref(self, env: BuildEnvironment, *args: Any) -> Any:
-        read: dict[str, nodes.document] = self.__dict__.setdefault("_target_pages", {})
+        read = self._target_pages
 
         def target_page(docname: str) -> nodes.document:
             if docname not in read:
