@@ -4,6 +4,7 @@ size a test affords."""
 import statistics
 
 import pytest
+import torch
 
 from oneshot import gan
 from oneshot.fast import gan as fast_gan
@@ -157,6 +158,7 @@ def test_the_gan_benchmark_reports_every_run_and_derives_its_ratios_from_its_med
             assert row[key] == statistics.median(run[key] for run in runs), key
         for run in runs:
             assert run["training_seconds"] > 0 and run["floor_seconds"] > 0
+            assert run["products_seconds"] > 0
             assert run["five_seeds_imitate_seconds"] > run["imitate_seconds"]
         for ratio, (top, bottom) in RATIOS.items():
             assert row[ratio] == pytest.approx(row[top] / row[bottom], abs=0.005), ratio
@@ -184,7 +186,9 @@ def test_the_gan_benchmark_reports_every_run_and_derives_its_ratios_from_its_med
 RATIOS = {"training_over_floor": ("training_seconds", "floor_seconds"),
           "eager_over_plain": ("plain_seconds_extrapolated", "eager_seconds_extrapolated"),
           "compiled_over_plain": ("plain_seconds_extrapolated", "training_seconds"),
-          "five_over_one_seed": ("five_seeds_imitate_seconds", "imitate_seconds")}
+          "five_over_one_seed": ("five_seeds_imitate_seconds", "imitate_seconds"),
+          "products_over_floor": ("products_seconds", "floor_seconds"),
+          "training_over_products": ("training_seconds", "products_seconds")}
 """Each ratio of the GAN benchmark's medians: (numerator, denominator)."""
 
 
@@ -196,3 +200,21 @@ def test_the_update_is_counted_layer_by_layer():
     cartpole = bench_gan.update_flops("CartPole-v1", gan.default_config("CartPole-v1"))
     g, d = 128 + 1024 + 64, 192 + 1024 + 32
     assert cartpole == 2 * (g + 2 * d + 2 * d + 2 * (d - 192) + 2 * d + g + (g - 128))
+
+
+def test_the_products_alone_are_the_updates_own_shapes_each_into_its_output(monkeypatch):
+    products = bench_gan.update_products("CartPole-v1", gan.default_config("CartPole-v1"))
+    assert products[0] == (400, 4, 32) and (800, 6, 32) in products  # G's input, D's pairs
+    assert (32, 800, 32) in products and (400, 32, 6) in products  # D's weights, its input
+    calls = []
+    multiply = torch.mm
+
+    def counted(a, b, out):
+        calls.append((a.shape[0], a.shape[1], b.shape[1]))
+        assert b.shape[0] == a.shape[1] and out.shape == (a.shape[0], b.shape[1])
+        return multiply(a, b, out=out)
+
+    monkeypatch.setattr(bench_gan.torch, "mm", counted)
+    seconds = bench_gan.products_seconds(products, updates=1_000, repeats=2)
+    assert calls == products * 100 * 3  # a warm-up pass and two timed ones, 100 updates each
+    assert seconds > 0

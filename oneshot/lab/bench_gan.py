@@ -6,6 +6,8 @@ compared with the limit that bounds it, measured in the same run:
 
 - the **arithmetic floor**: the update's matrix products (:func:`update_flops`)
   at the rate one thread reaches on a large matrix product (:func:`product_rate`);
+- the **products alone** at the update's own small shapes (:func:`products_seconds`),
+  which no update built on the library's products can go below;
 - the **plain trainer** ``oneshot.gan.train_plain`` (``nn.Sequential``,
   ``torch.optim.Adam``, autograd), the reference every fast path is held to;
 - the fast trainer **eager** (a budget below ``COMPILE_FROM``), **compiled**
@@ -53,29 +55,56 @@ FIVE = 5
 """The seeds of the five-seed runs."""
 
 
-def update_flops(env_id: str, config: gan.GANConfig) -> int:
-    """Floating-point operations of the update's matrix products, per sample.
+def update_products(env_id: str, config: gan.GANConfig) -> list[tuple[int, int, int]]:
+    """The matrix products of one update of one seed, each as (rows, inner, columns).
 
-    Per layer of fan_in x fan_out a product costs 2 fan_in fan_out per row.
     D's step: G forward; D forward on the expert's and G's pairs (two rows per
     sample); D backward on both, its weights' gradient and, past its first
     layer, its input's.  G's step: D forward on G's pairs and backward to its
     input through every layer; G backward, weights and, past its first layer,
-    input.  Element-wise work (tanh, Adam) is not counted: the products
-    bound the update.
+    input.  Element-wise work (tanh, Adam) is not here: the products bound the update.
     """
     spaces = env_spaces(env_id)
     action_features = spaces.act_dim  # one-hot for Discrete, the vector for Box
-    g_sizes = (spaces.obs_dim, *config.hidden, spaces.act_dim)
-    d_sizes = (spaces.obs_dim + action_features, *config.hidden, 1)
-    g_all, d_all = (sum(a * b for a, b in pairwise(sizes)) for sizes in (g_sizes, d_sizes))
-    g_first, d_first = g_sizes[0] * g_sizes[1], d_sizes[0] * d_sizes[1]
-    multiply_adds = (g_all  # G forward
-                     + 2 * d_all  # D forward, both pairs
-                     + 2 * d_all + 2 * (d_all - d_first)  # D backward: weights, inputs
-                     + d_all + d_all  # D forward on G's pairs, backward to its input
-                     + g_all + (g_all - g_first))  # G backward: weights, inputs
-    return 2 * multiply_adds
+    g = list(pairwise((spaces.obs_dim, *config.hidden, spaces.act_dim)))
+    d = list(pairwise((spaces.obs_dim + action_features, *config.hidden, 1)))
+    b = config.batch_size
+    return [*((b, i, o) for i, o in g),  # G forward
+            *((2 * b, i, o) for i, o in d),  # D forward, both pairs
+            *((i, 2 * b, o) for i, o in d),  # D backward: weights
+            *((2 * b, o, i) for i, o in d[1:]),  # D backward: inputs, past the first layer
+            *((b, i, o) for i, o in d),  # D forward on G's pairs
+            *((b, o, i) for i, o in d),  # D backward to its action input, every layer
+            *((i, b, o) for i, o in g),  # G backward: weights
+            *((b, o, i) for i, o in g[1:])]  # G backward: inputs, past the first layer
+
+
+def update_flops(env_id: str, config: gan.GANConfig) -> int:
+    """Floating-point operations of the update's matrix products (:func:`update_products`)
+    per sample: 2 rows x inner x columns for each."""
+    products = update_products(env_id, config)
+    return sum(2 * rows * inner * columns for rows, inner, columns in products) // (
+        config.batch_size)
+
+
+def products_seconds(products: list[tuple[int, int, int]], updates: int,
+                     repeats: int = 20) -> float:
+    """Seconds of ``updates`` updates' matrix products alone, each at its own shape through
+    ``torch.mm`` into a kept output, one after another: the fastest of ``repeats`` passes
+    of 100 updates, after one to warm up.  What the products cost at the update's sizes,
+    where the floor counts them at a large product's rate."""
+    operands = [(torch.randn(m, k), torch.randn(k, n), torch.empty(m, n))
+                for m, k, n in products]
+
+    def updates_of_products(count: int) -> float:
+        start = time.perf_counter()
+        for _ in range(count):
+            for a, b, out in operands:
+                torch.mm(a, b, out=out)
+        return time.perf_counter() - start
+
+    updates_of_products(100)
+    return min(updates_of_products(100) for _ in range(repeats)) / 100 * updates
 
 
 def product_rate(size: int = 1024, repeats: int = 20) -> float:
@@ -120,12 +149,15 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
         for repeat in range(repeats):
             torch.set_num_threads(1)
             rate = product_rate()
+            products = products_seconds(update_products(env_id, config),
+                                        -(-samples // config.batch_size))
             plain = gan.train_plain(short, demo, repeat).seconds
             eager = fast_gan.train(short, demo, [repeat], compile=False).seconds
             warm = fast_gan.train(config, demo, [repeat], progress=progress, compile=True)
             runs.append({
                 "product_gflops": round(rate / 1e9, 1),
                 "floor_seconds": round(flops * samples / rate, 2),
+                "products_seconds": round(products, 2),
                 "plain_seconds_extrapolated": round(plain * scale, 1),
                 "eager_seconds_extrapolated": round(eager * scale, 1),
                 "training_seconds": round(warm.seconds - warm.compile_seconds, 2),
@@ -137,6 +169,9 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
         row: dict[str, Any] = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
         row["flops_per_sample"] = flops
         row["training_over_floor"] = round(row["training_seconds"] / row["floor_seconds"], 2)
+        row["products_over_floor"] = round(row["products_seconds"] / row["floor_seconds"], 2)
+        row["training_over_products"] = round(
+            row["training_seconds"] / row["products_seconds"], 2)
         row["eager_over_plain"] = round(
             row["plain_seconds_extrapolated"] / row["eager_seconds_extrapolated"], 2)
         row["compiled_over_plain"] = round(

@@ -409,7 +409,8 @@ def _run_bench(args: argparse.Namespace) -> dict:
     for env_id, entry in report["environments"].items():
         row, quality = entry["median"], entry["quality"]
         missed = [name for name, met in row["meets"].items() if not met]
-        print(f"{env_id}, {args.samples:,} samples per seed: floor {row['floor_seconds']} s; "
+        print(f"{env_id}, {args.samples:,} samples per seed: floor {row['floor_seconds']} s, "
+              f"the products alone {row['products_seconds']} s; "
               f"training {row['training_seconds']} s (x{row['training_over_floor']} the floor, "
               f"{row['package_wait_seconds']} s waiting for the package, "
               f"{row['cold_compile_seconds']} s to build it cold); imitate "
