@@ -44,15 +44,20 @@ for _id, (_obs, _act, _horizon) in TEST_ENVS.items():
         )
 
 
-@pytest.fixture
-def compiler() -> None:
-    """A C++ compiler for inductor; without one, skipped (failed under ONESHOT_REQUIRE_COMPILER)."""
-    if not any(shutil.which(name) for name in ("g++", "c++", "clang++")):
-        message = ("no C++ compiler: inductor cannot build the fast update here "
-                   "(apt-get install -y g++); the fallback test covers this machine")
+def _one_of(names: tuple[str, ...], message: str) -> None:
+    """Skip unless one of the commands ``names`` is on the path (fail, under
+    ONESHOT_REQUIRE_COMPILER)."""
+    if not any(shutil.which(name) for name in names):
         if os.environ.get("ONESHOT_REQUIRE_COMPILER"):
             pytest.fail(message, pytrace=False)
         pytest.skip(message)
+
+
+@pytest.fixture
+def compiler() -> None:
+    """A C++ compiler for inductor."""
+    _one_of(("g++", "c++", "clang++"), "no C++ compiler: inductor cannot build the fast update "
+            "here (apt-get install -y g++); the fallback test covers this machine")
 
 
 @pytest.fixture(params=["CartPole-v1", "Pendulum-v1"])
@@ -105,3 +110,10 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         if item.path.suffix == ".ipynb" or item.nodeid.split("::")[0] in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
     items.sort(key=rank)  # stable: every other test keeps its place
+
+
+@pytest.fixture
+def c_compiler() -> None:
+    """A C compiler for the native update."""
+    _one_of(("gcc", "cc"), "no C compiler: the native update cannot be built here "
+            "(apt-get install -y gcc); the fallback test covers this machine")

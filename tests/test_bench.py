@@ -136,9 +136,13 @@ def test_the_gan_benchmark_reports_every_run_and_derives_its_ratios_from_its_med
     # What only a long budget makes affordable stands in here: the compiled runs (timed by
     # test_fast's), the imitate processes and the cold build are replaced by fixed or eager
     # stand-ins, and each policy is scored on 3 test episodes, not 100
-    train = fast_gan.train
-    monkeypatch.setattr(fast_gan, "train", lambda *args, **kwargs: train(
-        *args, **{**kwargs, "compile": False}))
+    train, paths = fast_gan.train, []
+
+    def uncompiled(*args, **kwargs):
+        paths.append((kwargs.get("native", True), kwargs.get("compile")))
+        return train(*args, **{**kwargs, "compile": False})
+
+    monkeypatch.setattr(fast_gan, "train", uncompiled)
     processes = iter(range(1, 1000))
     monkeypatch.setattr(bench_gan, "imitate_seconds",
                         lambda env_id, samples, seeds: float(seeds * next(processes)))
@@ -170,7 +174,7 @@ def test_the_gan_benchmark_reports_every_run_and_derives_its_ratios_from_its_med
             "cold_compile_seconds": row["cold_compile_seconds"] <= targets[
                 "cold_compile_seconds"],
             "five_over_one_seed": row["five_over_one_seed"] <= targets["five_over_one_seed"],
-            "eager_over_plain": row["eager_over_plain"] >= targets["eager_over_plain"],
+            "short_over_plain": row["short_over_plain"] >= targets["short_over_plain"],
             "quality": found["quality"]["agree"]}
         assert row["cold_compile_seconds"] == 42.0
         quality = found["quality"]
@@ -181,11 +185,17 @@ def test_the_gan_benchmark_reports_every_run_and_derives_its_ratios_from_its_med
         assert quality["difference"] == pytest.approx(
             quality["fast_mean"] - quality["plain_mean"], abs=0.02)
         assert quality["agree"] == (abs(quality["difference"]) <= quality["spread"])
+    # per repeat and environment: the short and the full native run, torch's eager and
+    # compiled ones; then the quality's five seeds, native
+    per_repeat = [(True, None), (False, False), (False, True), (True, None)]
+    assert paths == 2 * (repeats * per_repeat + [(True, None)])
 
 
 RATIOS = {"training_over_floor": ("training_seconds", "floor_seconds"),
           "eager_over_plain": ("plain_seconds_extrapolated", "eager_seconds_extrapolated"),
-          "compiled_over_plain": ("plain_seconds_extrapolated", "training_seconds"),
+          "short_over_plain": ("plain_seconds_extrapolated", "short_seconds_extrapolated"),
+          "fast_over_plain": ("plain_seconds_extrapolated", "training_seconds"),
+          "native_over_compiled": ("compiled_seconds", "training_seconds"),
           "five_over_one_seed": ("five_seeds_imitate_seconds", "imitate_seconds"),
           "products_over_floor": ("products_seconds", "floor_seconds"),
           "training_over_products": ("training_seconds", "products_seconds")}

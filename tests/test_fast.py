@@ -112,7 +112,7 @@ def test_the_compiled_update_follows_the_plain_trainer(compiler, cartpole_demo, 
     """One compilation per environment (tens of seconds cold): Gumbel CartPole, and Pendulum."""
     for demo in (cartpole_demo, pendulum_demo):
         config = gan.default_config(demo.env_id, samples=4_037, window=10, windows_per_update=4)
-        fast = fast_gan.train(config, demo, [3, 4], compile=True)
+        fast = fast_gan.train(config, demo, [3, 4], native=False, compile=True)
         plain = gan.train_plain(config, demo, seed=4)
         assert fast.compile_seconds > 0  # it did compile, here or from inductor's cache
         for name in ("generators", "discriminators"):
@@ -139,12 +139,12 @@ def test_without_a_compiler_training_falls_back_to_eager_with_one_line(
     # this test's process failed
     compilers = torch._inductor.config.cpp.cxx
     with torch._inductor.config.patch({"cpp.cxx": ("/nonexistent/g++",)}):
-        fallen = fast_gan.train(config, cartpole_demo, [0], compile=True)
-        again = fast_gan.train(config, cartpole_demo, [0], compile=True)
+        fallen = fast_gan.train(config, cartpole_demo, [0], native=False, compile=True)
+        again = fast_gan.train(config, cartpole_demo, [0], native=False, compile=True)
     assert torch._inductor.config.cpp.cxx == compilers
     lines = [line for line in capfd.readouterr().err.splitlines() if line.startswith("oneshot:")]
     assert len(lines) == 1 and "training eagerly" in lines[0] and "C++ compiler" in lines[0]
-    eager = fast_gan.train(config, cartpole_demo, [0], compile=False)
+    eager = fast_gan.train(config, cartpole_demo, [0], native=False, compile=False)
     for result in (fallen, again):
         assert result.compile_seconds == 0
         assert _max_difference(result.generators[0], eager.generators[0]) == 0
@@ -224,7 +224,7 @@ from oneshot.fast import gan as fast_gan
 
 demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
 config = gan.default_config("CartPole-v1", samples=8_000)
-result = fast_gan.train(config, [demo], [0], compile=True)
+result = fast_gan.train(config, [demo], [0], native=False, compile=True)
 weights = b"".join(t.numpy().tobytes() for t in result.generators[0].values())
 print(result.compile_seconds, hashlib.sha256(weights).hexdigest())
 """

@@ -256,7 +256,8 @@ from oneshot.demos import Demonstration
 from oneshot.fast import gan as fast_gan
 
 demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")
-result = fast_gan.train(gan.default_config("CartPole-v1", samples=4_000), [demo], [0], compile=True)
+result = fast_gan.train(gan.default_config("CartPole-v1", samples=4_000), [demo], [0],
+                        native=False, compile=True)
 print(result.samples, result.compile_seconds)
 """
 

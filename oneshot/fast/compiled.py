@@ -136,7 +136,7 @@ def package_key(function: Callable, key: str, args: tuple[torch.Tensor, ...]) ->
     name = f"{getattr(inner, '__module__', '')}.{getattr(inner, '__qualname__', inner)}"
     digest.update(repr((name, key, [(tuple(a.shape), str(a.dtype)) for a in args],
                         torch.__version__, torch.__config__.show(), platform.machine(),
-                        torch.backends.cpu.get_cpu_capability(), _cpu())).encode())
+                        torch.backends.cpu.get_cpu_capability(), cpu_identity())).encode())
     return digest.hexdigest()[:32]
 
 
@@ -198,7 +198,7 @@ def _build(function: Callable, args: tuple[torch.Tensor, ...], path: Path) -> No
             os.unlink(temporary)
 
 
-def _cpu() -> str:
+def cpu_identity() -> str:
     """The CPU's model name and flags, as the first processor of /proc/cpuinfo gives them."""
     try:
         text = Path("/proc/cpuinfo").read_text()

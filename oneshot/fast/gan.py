@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 from oneshot.envs import EnvSpaces, env_spaces, seed_everything
 from oneshot.fast.batched import Stack, adam, adam_corrections, backward, forward, tanh
 from oneshot.fast.compiled import Update, by_budget
+from oneshot.fast.native import native_update
 from oneshot.gan import (
     GANConfig,
     GANResult,
@@ -39,18 +40,21 @@ from oneshot.imitation import (
 
 def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
           progress: bool = False, snapshots: int = 0, compile: bool | None = None,
-          threads: int = 1) -> GANResult:
+          threads: int = 1, native: bool = True) -> GANResult:
     """:func:`oneshot.gan.train_plain`'s algorithm for K seeds at once, fast (appendix).
 
     Seed k starts from the weights, and reads the windows and the noise, that
     ``oneshot.gan.train_plain(config, demos, seeds[k])`` would; the update is
     :func:`update`, the plain one's arithmetic with the gradients written
-    out, for all K seeds in one call, compiled (``oneshot.fast.compiled``) when
-    ``compile`` is true, or by default when the budget is at least
-    ``oneshot.fast.compiled.COMPILE_FROM`` samples.  ``snapshots`` > 0 keeps that
-    many copies of the networks along training (chapter 4's animation of D).
-    ``threads``: torch's thread count.  Deterministic per seed on one machine
-    for one set of seeds and one thread count.
+    out, for all K seeds in one call.  With ``native`` (the default) that update
+    runs as C (``oneshot.fast.native``), built for the networks' shape in under
+    a second; without it, or where no C compiler builds it, it runs in torch,
+    compiled by inductor (``oneshot.fast.compiled``) when ``compile`` is true,
+    or by default when the budget is at least ``oneshot.fast.compiled.COMPILE_FROM``
+    samples.  ``snapshots`` > 0 keeps that many copies of the networks along
+    training (chapter 4's animation of D).  ``threads``: torch's thread count
+    (the C update runs on one).  Deterministic per seed on one machine for one
+    set of seeds and one thread count.
     """
     check_demonstrations(demos, config.env_id, config.window)
     spaces = env_spaces(config.env_id)
@@ -62,9 +66,9 @@ def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
     d_stack = Stack((spaces.obs_dim + data.expert_actions.shape[1], *config.hidden, 1))
     g, d = g_stack.stack([G for G, _ in networks]), d_stack.stack([D for _, D in networks])
     g_moments, d_moments = torch.zeros(2, *g.shape), torch.zeros(2, *d.shape)
-    fused = Update(partial(update, config, spaces, g_stack, d_stack),
-                   by_budget(config.samples, compile), key=repr((
-        config.discrete_input, config.generator_loss, spaces)))
+    fused = (native_update(config, spaces, data) if native else None) or Update(
+        partial(update, config, spaces, g_stack, d_stack), by_budget(config.samples, compile),
+        key=repr((config.discrete_input, config.generator_loss, spaces)))
     batches = [WindowBatches(config, demos, seed) for seed in seeds]
     noise = [torch.Generator().manual_seed(seed) for seed in seeds]
     gumbel = spaces.discrete and config.discrete_input == "gumbel"

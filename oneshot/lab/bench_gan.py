@@ -10,9 +10,12 @@ compared with the limit that bounds it, measured in the same run:
   which no update built on the library's products can go below;
 - the **plain trainer** ``oneshot.gan.train_plain`` (``nn.Sequential``,
   ``torch.optim.Adam``, autograd), the reference every fast path is held to;
-- the fast trainer **eager** (a budget below ``COMPILE_FROM``), **compiled**
-  with its package kept (its training, and its wait for the package), and a
-  **cold** first build in a fresh process with empty caches;
+- the fast trainer's default, **native** update (``oneshot.fast.native``): its
+  training, its wait for the kept library, and a **cold** first build in a
+  fresh process with empty caches; on a short budget (a **short** run), and on
+  the full one;
+- the fast trainer's torch update, **eager** and **compiled** by inductor with
+  its package kept (``oneshot.fast.compiled``), the path before the native one;
 - the whole ``imitate`` command as a fresh process, one seed and five seeds,
   the package kept, against the floor of five seeds on this machine's cores.
 
@@ -45,9 +48,9 @@ from oneshot.lab.provenance import cores, run_record
 GAN_TARGETS = {
     "training_over_floor": 2.0,  # one seed's training over the arithmetic floor, at most
     "imitate_seconds": 15.0,  # the whole warm imitate process for 10^7 samples, at most
-    "cold_compile_seconds": 30.0,  # a machine's first build of the package, at most
+    "cold_compile_seconds": 30.0,  # a machine's first build of the update, at most
     "five_over_one_seed": 1.5,  # imitate --seeds 5 over one seed, at most
-    "eager_over_plain": 3.0,  # the eager fast path's speed-up over the plain trainer, at least
+    "short_over_plain": 3.0,  # a short run's speed-up over the plain trainer, at least
 }
 """What each median is held to; the first four for 10^7 samples per seed."""
 
@@ -125,10 +128,11 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
               ) -> dict:
     """Every measurement of the module docstring, ``repeats`` times per environment.
 
-    The plain and the eager trainer run ``plain_samples`` and are extrapolated
-    linearly to ``samples`` (marked so); the rest run ``samples`` per seed.
-    Before the first repeat the packages the runs need are built, so that
-    every timed run finds them, as every run after a machine's first does.
+    The plain trainer, the eager one and the short run take ``plain_samples`` and are
+    extrapolated linearly to ``samples`` (marked so); the rest run ``samples`` per
+    seed.  Before the first repeat the updates the runs need are built, so that
+    every timed run finds them, as every run after a machine's first does (the
+    compiled run's own wait is counted apart and left out of its training).
     """
     torch.set_num_threads(1)  # what every one-seed run uses (oneshot.envs.seed_everything)
     report: dict[str, Any]  # a JSON report: values of every kind
@@ -152,14 +156,19 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
             products = products_seconds(update_products(env_id, config),
                                         -(-samples // config.batch_size))
             plain = gan.train_plain(short, demo, repeat).seconds
-            eager = fast_gan.train(short, demo, [repeat], compile=False).seconds
-            warm = fast_gan.train(config, demo, [repeat], progress=progress, compile=True)
+            short_run = fast_gan.train(short, demo, [repeat]).seconds
+            eager = fast_gan.train(short, demo, [repeat], native=False, compile=False).seconds
+            compiled = fast_gan.train(config, demo, [repeat], progress=progress, native=False,
+                                      compile=True)
+            warm = fast_gan.train(config, demo, [repeat], progress=progress)
             runs.append({
                 "product_gflops": round(rate / 1e9, 1),
                 "floor_seconds": round(flops * samples / rate, 2),
                 "products_seconds": round(products, 2),
                 "plain_seconds_extrapolated": round(plain * scale, 1),
+                "short_seconds_extrapolated": round(short_run * scale, 1),
                 "eager_seconds_extrapolated": round(eager * scale, 1),
+                "compiled_seconds": round(compiled.seconds - compiled.compile_seconds, 2),
                 "training_seconds": round(warm.seconds - warm.compile_seconds, 2),
                 "package_wait_seconds": round(warm.compile_seconds, 3),
                 "imitate_seconds": imitate_seconds(env_id, samples, 1),
@@ -174,8 +183,12 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
             row["training_seconds"] / row["products_seconds"], 2)
         row["eager_over_plain"] = round(
             row["plain_seconds_extrapolated"] / row["eager_seconds_extrapolated"], 2)
-        row["compiled_over_plain"] = round(
+        row["short_over_plain"] = round(
+            row["plain_seconds_extrapolated"] / row["short_seconds_extrapolated"], 2)
+        row["fast_over_plain"] = round(
             row["plain_seconds_extrapolated"] / row["training_seconds"], 2)
+        row["native_over_compiled"] = round(
+            row["compiled_seconds"] / row["training_seconds"], 2)
         row["five_over_one_seed"] = round(
             row["five_seeds_imitate_seconds"] / row["imitate_seconds"], 2)
         # five seeds' products shared out over the cores, against one seed's whole process
@@ -189,7 +202,7 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
             "cold_compile_seconds": row["cold_compile_seconds"] <= GAN_TARGETS[
                 "cold_compile_seconds"],
             "five_over_one_seed": row["five_over_one_seed"] <= GAN_TARGETS["five_over_one_seed"],
-            "eager_over_plain": row["eager_over_plain"] >= GAN_TARGETS["eager_over_plain"],
+            "short_over_plain": row["short_over_plain"] >= GAN_TARGETS["short_over_plain"],
         }
         quality = _quality(env_id, demo, quality_samples, progress)
         row["meets"]["quality"] = quality["agree"]
@@ -200,7 +213,7 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
 
 def imitate_seconds(env_id: str, samples: int, seeds: int) -> float:
     """Wall seconds of ``python -m oneshot imitate`` as a fresh process, start to end, with
-    the compiled packages where this user's cache keeps them."""
+    the built update where this user's cache keeps it."""
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "oneshot", "imitate", "--env", env_id,
@@ -212,12 +225,12 @@ def imitate_seconds(env_id: str, samples: int, seeds: int) -> float:
 
 def cold_compile_seconds(env_id: str) -> float:
     """The build of a reader's very first run: a fresh process, empty caches (this
-    package's and inductor's), the package of one seed at the default batch."""
+    package's and inductor's), the update of one seed at the default batch."""
     script = ("from oneshot import gan; from oneshot.lab import shipped; "
               "from oneshot.demos import Demonstration; from oneshot.fast import gan as fast_gan; "
               f"demo = Demonstration.load(shipped.demo_path({env_id!r}), env_id={env_id!r}); "
               f"config = gan.default_config({env_id!r}, samples=4_000); "
-              "print(fast_gan.train(config, demo, [0], compile=True).compile_seconds)")
+              "print(fast_gan.train(config, demo, [0]).compile_seconds)")
     with tempfile.TemporaryDirectory() as cache:
         run = subprocess.run(
             [sys.executable, "-c", script], capture_output=True, text=True, check=True,

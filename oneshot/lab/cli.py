@@ -412,11 +412,12 @@ def _run_bench(args: argparse.Namespace) -> dict:
         print(f"{env_id}, {args.samples:,} samples per seed: floor {row['floor_seconds']} s, "
               f"the products alone {row['products_seconds']} s; "
               f"training {row['training_seconds']} s (x{row['training_over_floor']} the floor, "
-              f"{row['package_wait_seconds']} s waiting for the package, "
-              f"{row['cold_compile_seconds']} s to build it cold); imitate "
+              f"{row['package_wait_seconds']} s waiting for the update, "
+              f"{row['cold_compile_seconds']} s to build it cold; compiled in torch "
+              f"{row['compiled_seconds']} s); imitate "
               f"{row['imitate_seconds']} s, five seeds {row['five_seeds_imitate_seconds']} s "
               f"(x{row['five_over_one_seed']}); plain {row['plain_seconds_extrapolated']} s, "
-              f"eager x{row['eager_over_plain']} it; returns fast {quality['fast_mean']}, "
+              f"a short run x{row['short_over_plain']} it; returns fast {quality['fast_mean']}, "
               f"plain {quality['plain_mean']}; "
               + (f"MISSES {', '.join(missed)}" if missed else "meets every target"))
     return report

@@ -144,14 +144,17 @@ def markdown_name(name: str) -> str:
 # --- The GAN benchmark's numbers (``oneshot.lab.bench_gan``) --------------------------
 
 BENCH_MEDIANS = ("floor_seconds", "products_seconds", "plain_seconds_extrapolated",
-                 "eager_seconds_extrapolated", "training_seconds", "package_wait_seconds",
+                 "short_seconds_extrapolated", "eager_seconds_extrapolated",
+                 "compiled_seconds", "training_seconds", "package_wait_seconds",
                  "cold_compile_seconds", "imitate_seconds", "five_seeds_imitate_seconds",
-                 "training_over_floor", "eager_over_plain", "compiled_over_plain",
-                 "five_over_one_seed", "five_seed_floor_over_one_seed", "product_gflops",
-                 "products_over_floor", "training_over_products")
+                 "training_over_floor", "short_over_plain", "eager_over_plain",
+                 "fast_over_plain", "native_over_compiled", "five_over_one_seed",
+                 "five_seed_floor_over_one_seed", "product_gflops", "products_over_floor",
+                 "training_over_products")
 """The medians of a benchmark report the appendix quotes per environment."""
-BENCH_SPREADS = ("compiled_over_plain", "training_over_floor", "eager_over_plain",
-                 "imitate_seconds", "five_over_one_seed", "five_seed_floor_over_one_seed",
+BENCH_SPREADS = ("fast_over_plain", "training_over_floor", "short_over_plain",
+                 "eager_over_plain", "native_over_compiled", "imitate_seconds",
+                 "five_over_one_seed", "five_seed_floor_over_one_seed",
                  "cold_compile_seconds", "package_wait_seconds", "products_over_floor",
                  "training_over_products")
 """The medians the text quotes as a range over the environments, lowest to highest."""
