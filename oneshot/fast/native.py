@@ -85,7 +85,9 @@ def library(constants: dict[str, str]) -> ctypes.CDLL:
                        str(SOURCE), "-o", temporary, "-lm"]
             built = subprocess.run(command, capture_output=True, text=True)
             if built.returncode:
-                raise OneshotError(f"building the native update failed: {built.stderr[:200]}")
+                errors = [line for line in built.stderr.splitlines() if "error" in line]
+                raise OneshotError("building the native update failed: "
+                                   + (errors or [built.stderr.strip() or "no message"])[0][:200])
             with open(temporary, "rb") as written:
                 os.fsync(written.fileno())
             os.replace(temporary, path)
