@@ -8,6 +8,7 @@ version within tolerances.
 ``batched``     K small networks as rows of one tensor; forward, backward
                 and Adam written out
 ``compiled``    one update compiled ahead of time and kept on disk, or eager
+``native``      the GAN's update in C, built for the networks' shape
 ``gan``         the paper's GAN for K seeds (plain: ``oneshot.gan``)
 ``bc``          behavioural cloning for K seeds (plain: ``oneshot.bc``)
 ``trpo``        TRPO with F v, the gradient and the value fit written out

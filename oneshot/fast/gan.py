@@ -3,10 +3,12 @@
 :func:`train` runs :func:`oneshot.gan.train_plain`'s algorithm for several
 seeds side by side: the K generators and discriminators as rows of one tensor
 (``oneshot.fast.batched``), the update's gradients written out (:func:`update`),
-the whole update compiled ahead of time by inductor for long runs
-(``oneshot.fast.compiled``).  Seed k starts from the plain trainer's weights
-and reads its windows and noise; ``tests/test_gan.py`` holds the two within
-tolerances.  The appendix's section "The fast trainer" explains each step.
+run as C built for the networks' shape (``oneshot.fast.native``), or in torch,
+compiled ahead of time by inductor for long runs (``oneshot.fast.compiled``).
+Seed k starts from the plain trainer's weights and reads its windows and noise;
+``tests/test_gan.py``, ``tests/test_fast.py`` and ``tests/test_native.py`` hold
+the paths to the plain trainer within tolerances.  The appendix's section "The
+fast trainer" explains each step.
 """
 
 import time
