@@ -166,9 +166,10 @@ def test_imitate_trains_a_batch_of_seeds_per_core_and_saves_each_seeds_policy(tm
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["seeds"] == [3, 4, 5] and summary["samples"] == 2000
     assert summary["units"] == min(cores(), 3)
-    # too short a run to compile; the seconds of both parts are reported
-    assert summary["compile_seconds"] == 0
-    assert summary["training_seconds"] == pytest.approx(summary["seconds"], abs=0.01)
+    # the C update's wait (its build, or its loading) is reported apart from training
+    assert 0 <= summary["compile_seconds"] < 30
+    assert summary["training_seconds"] == pytest.approx(
+        summary["seconds"] - summary["compile_seconds"], abs=0.02)
     if summary["units"] > 1:  # one unit runs in the driver, without a bar over units
         assert "imitate: 100%" in result.stderr  # the progress bar over units
     demo = Demonstration.load(shipped.demo_path("CartPole-v1"), "CartPole-v1")

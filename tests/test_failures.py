@@ -82,7 +82,7 @@ def test_a_second_run_into_a_claimed_folder_is_refused_naming_the_first(capsys, 
 def test_two_concurrent_command_lines_give_one_run_and_one_refusal(tmp_path):
     out = str(tmp_path / "R")
     command = [sys.executable, "-m", "oneshot", "imitate", "--env", "Pendulum-v1", "--seed", "0",
-               "--samples", "400000", "--out", out]
+               "--samples", "4000000", "--out", out]  # seconds of training: still running
     first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     while not (tmp_path / "R" / writing.LOCK_NAME).exists() and first.poll() is None:
         time.sleep(0.05)

@@ -114,10 +114,10 @@ static float total(int n, const float *x) {
     return sum;
 }
 
-/* y (R x C) = x (R x I) W (I x C) + b (none if b is NULL), V columns at a time;
- * the columns past the last multiple of V, one at a time. */
-INLINE void product(long R, long I, long C, const float *x, const float *W, const float *b,
-                    float *y) {
+/* y (R x C) = x (R x I) W (I x C) + b (none if b is NULL), V columns at a
+ * time; the columns past the last multiple of V, one at a time. */
+INLINE void product(long R, long I, long C, const float *x, const float *W,
+                    const float *b, float *y) {
     long c = 0;
     for (; c + V <= C; c += V) {
         vf bias = b ? LOAD(b + c) : (vf){0};
@@ -127,13 +127,16 @@ INLINE void product(long R, long I, long C, const float *x, const float *W, cons
             UNROLL for (long j = 0; j < BLOCK; j++) acc[j] = bias;
             for (long i = 0; i < I; i++) {
                 vf w = LOAD(W + i * C + c);
-                UNROLL for (long j = 0; j < BLOCK; j++) acc[j] += x[(r + j) * I + i] * w;
+                UNROLL for (long j = 0; j < BLOCK; j++)
+                    acc[j] += x[(r + j) * I + i] * w;
             }
-            UNROLL for (long j = 0; j < BLOCK; j++) STORE(y + (r + j) * C + c, acc[j]);
+            UNROLL for (long j = 0; j < BLOCK; j++)
+                STORE(y + (r + j) * C + c, acc[j]);
         }
         for (; r < R; r++) {
             vf acc = bias;
-            for (long i = 0; i < I; i++) acc += x[r * I + i] * LOAD(W + i * C + c);
+            for (long i = 0; i < I; i++)
+                acc += x[r * I + i] * LOAD(W + i * C + c);
             STORE(y + r * C + c, acc);
         }
     }
