@@ -158,3 +158,17 @@ def test_without_a_c_compiler_training_runs_in_torch_with_one_line(
     for result in (first, second):
         assert all(torch.equal(result.generators[0][k], in_torch.generators[0][k])
                    for k in in_torch.generators[0])
+
+
+def test_a_kept_library_the_loader_cannot_read_is_built_again(c_compiler, monkeypatch,
+                                                              tmp_path, pendulum_demo):
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path / "cache"))
+    spaces = env_spaces("Pendulum-v1")
+    constants = native.defines(spaces, 1, (32, 32), "straight-through", "non-saturating")
+    path = native.library_path(native.compiler(), constants)
+    path.parent.mkdir(mode=0o700)
+    path.write_bytes(b"half a library")  # a crash mid-write by some other program
+    path.chmod(0o600)
+    c_update = _updates(pendulum_demo, "straight-through", "non-saturating", [0])[4]
+    assert path.read_bytes()[:4] == b"\x7fELF"
+    assert c_update.tanh(torch.tensor([0.5])).item() == pytest.approx(0.46211716, abs=3e-7)

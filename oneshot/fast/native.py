@@ -1,4 +1,4 @@
-"""The GAN's update written in C for one network shape (appendix, "The native update").
+"""The GAN's update written in C for one network shape (appendix, "The update in C").
 
 ``gan_update.c`` is :func:`oneshot.fast.gan.update` by hand: the same products,
 the tanh, the losses' gradients and Adam, for K seeds, every loop in one pass
@@ -8,10 +8,10 @@ and on memory between operations; one C function that sizes every loop at
 build time does neither.
 
 The file is built with the machine's C compiler once per shape (states,
-actions, hidden widths) and per variant (discrete input, G's loss), in well
-under a second, and kept as a shared library in the folder of compiled
-updates (``oneshot.fast.compiled.cache_folder``), which must be this user's
-own: the library is code that the loader runs.
+actions, hidden widths) and per variant (discrete input, G's loss), in a few
+seconds, and kept as a shared library in the folder of compiled updates
+(``oneshot.fast.compiled.cache_folder``), which must be this user's own: the
+library is code that the loader runs.
 """
 
 import ctypes
@@ -63,39 +63,23 @@ def compiler() -> str:
 def library(constants: dict[str, str]) -> ctypes.CDLL:
     """``gan_update.c`` built with ``constants``, loaded; built first if not kept.
 
-    The library's name is a digest of everything it depends on: the source, the
-    constants, the flags, the compiler's version and the CPU (``-march=native``).
-    It is written under a temporary name and renamed into place, so a crashed
-    build leaves no half library.
+    The library's name is a digest of everything it depends on (:func:`library_path`;
+    the CPU because of ``-march=native``).  It is written under a temporary name and
+    renamed into place, so a crashed build leaves no half library; one the loader
+    cannot read is built again.
     """
     cc = compiler()
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True,
-                             check=True).stdout
-    digest = hashlib.sha256(SOURCE.read_bytes())
-    digest.update(repr((sorted(constants.items()), FLAGS, version, cpu_identity())).encode())
-    folder = cache_folder()
-    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-    check_private(folder, folder=True)
-    path = folder / f"gan-{digest.hexdigest()[:32]}.so"
+    path = library_path(cc, constants)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    check_private(path.parent, folder=True)
     if not os.path.lexists(path):
-        descriptor, temporary = tempfile.mkstemp(dir=folder, prefix=".", suffix=".so")
-        os.close(descriptor)
-        try:
-            command = [cc, *FLAGS, *(f"-D{k}={v}" for k, v in constants.items()),
-                       str(SOURCE), "-o", temporary, "-lm"]
-            built = subprocess.run(command, capture_output=True, text=True)
-            if built.returncode:
-                errors = [line for line in built.stderr.splitlines() if "error" in line]
-                raise OneshotError("building the native update failed: "
-                                   + (errors or [built.stderr.strip() or "no message"])[0][:200])
-            with open(temporary, "rb") as written:
-                os.fsync(written.fileno())
-            os.replace(temporary, path)
-        finally:
-            if os.path.exists(temporary):
-                os.unlink(temporary)
+        _build(cc, constants, path)
     check_private(path, folder=False)
-    lib = ctypes.CDLL(str(path))
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:  # not a library the loader can read: built again, in its place
+        _build(cc, constants, path)
+        lib = ctypes.CDLL(str(path))
     lib.gan_update.restype = None
     lib.gan_update.argtypes = [ctypes.c_int64, ctypes.c_int64, *[ctypes.c_void_p] * 11]
     lib.gan_update_room.restype = ctypes.c_int64
@@ -107,12 +91,45 @@ def library(constants: dict[str, str]) -> ctypes.CDLL:
     return lib
 
 
+def library_path(cc: str, constants: dict[str, str]) -> Path:
+    """Where the library of ``constants`` built by ``cc`` is kept: its name is a digest of
+    the source, the constants, the flags, the compiler's version and the CPU."""
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True,
+                             check=True).stdout
+    digest = hashlib.sha256(SOURCE.read_bytes())
+    digest.update(repr((sorted(constants.items()), FLAGS, version, cpu_identity())).encode())
+    return cache_folder() / f"gan-{digest.hexdigest()[:32]}.so"
+
+
+def _build(cc: str, constants: dict[str, str], path: Path) -> None:
+    """Compile ``gan_update.c`` with ``constants`` into a temporary file beside ``path``,
+    fsync it and rename it into place."""
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=".", suffix=".so")
+    os.close(descriptor)
+    try:
+        command = [cc, *FLAGS, *(f"-D{k}={v}" for k, v in constants.items()), str(SOURCE),
+                   "-o", temporary, "-lm"]
+        built = subprocess.run(command, capture_output=True, text=True)
+        if built.returncode:
+            errors = [line for line in built.stderr.splitlines() if "error" in line]
+            raise OneshotError("building the native update failed: "
+                               + (errors or [built.stderr.strip() or "no message"])[0][:200])
+        with open(temporary, "rb") as written:
+            os.fsync(written.fileno())
+        os.replace(temporary, path)
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
 class NativeUpdate:
     """:func:`oneshot.fast.gan.update`'s signature, run by ``gan_update.c``, in place.
 
     Unlike the Python update it writes the new weights, moments and totals into
-    the tensors it is given and returns those same tensors.  ``compile_seconds``
-    is the wait for the library: its build, or its loading when it was kept.
+    the tensors it is given and returns those same tensors.  The timesteps ``t``
+    must index ``states``, as the trainer's windows do: C does not check them.
+    ``compile_seconds`` is the wait for the library: its build, or its loading
+    when it was kept.
     """
 
     def __init__(self, spaces: EnvSpaces, action_features: int, hidden: tuple[int, ...],
@@ -125,6 +142,7 @@ class NativeUpdate:
         self.batch_size = batch_size
         self.counts = (self.lib.gan_parameters(0), self.lib.gan_parameters(1))
         self.widths = (spaces.obs_dim, action_features)
+        self.noise = spaces.act_dim if spaces.discrete and discrete_input == "gumbel" else 0
 
     def tanh(self, x: torch.Tensor) -> torch.Tensor:
         """The update's own tanh, element by element (for the tests)."""
@@ -139,7 +157,8 @@ class NativeUpdate:
                  uniform: torch.Tensor) -> tuple[torch.Tensor, ...]:
         k, size = t.shape
         if (size > self.batch_size or (g.shape[1], d.shape[1]) != self.counts
-                or (states.shape[1], expert_actions.shape[1]) != self.widths):
+                or (states.shape[1], expert_actions.shape[1]) != self.widths
+                or (self.noise and uniform.shape != (k, size, self.noise))):
             raise ValueError("a batch or network the native update was not built for")
         tensors = (states, expert_actions, g, d, g_moments, d_moments, correction, totals)
         if not all(x.dtype == torch.float32 and x.is_contiguous() for x in tensors):
