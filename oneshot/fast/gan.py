@@ -49,8 +49,8 @@ def train(config: GANConfig, demos: Demonstrations, seeds: Sequence[int] = (0,),
     ``oneshot.gan.train_plain(config, demos, seeds[k])`` would; the update is
     :func:`update`, the plain one's arithmetic with the gradients written
     out, for all K seeds in one call.  With ``native`` (the default) that update
-    runs as C (``oneshot.fast.native``), built for the networks' shape in under
-    a second; without it, or where no C compiler builds it, it runs in torch,
+    runs as C (``oneshot.fast.native``), built for the networks' shape in a few
+    seconds once per machine; without it, or where no C compiler builds it, it runs in torch,
     compiled by inductor (``oneshot.fast.compiled``) when ``compile`` is true,
     or by default when the budget is at least ``oneshot.fast.compiled.COMPILE_FROM``
     samples.  ``snapshots`` > 0 keeps that many copies of the networks along

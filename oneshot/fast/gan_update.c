@@ -10,7 +10,8 @@
  * Constants: OBS (state numbers), ACT (G's outputs), AIN (the action numbers
  * D reads), HIDDEN (the hidden widths, comma-separated), NH (how many),
  * DISCRETE (0 or 1), INPUT (0 softmax, 1 straight-through, 2 Gumbel) and
- * SATURATING (G's loss: 1 saturating, 0 non-saturating), and MAXW, the widest layer.
+ * SATURATING (G's loss: 1 saturating, 0 non-saturating), MAXW, the widest layer, and
+ * Adam's BETA1, BETA2 and EPS.
  *
  * Layout, as oneshot.fast.batched.Stack: row k of g (K x PG) and d (K x PD)
  * holds layer after layer its weight (fan_in x fan_out, row-major) and its bias.
@@ -232,12 +233,16 @@ INLINE void back_through(long R, long I, long C, const float *dz, const float *W
     for (long n = 0; n < R * I; n++) dz_in[n] *= 1.0f - h[n] * h[n];
 }
 
-/* One step of Adam, as torch.optim.Adam and oneshot.fast.batched.adam take it. */
+/* One step of Adam, as torch.optim.Adam and oneshot.fast.batched.adam take it; its
+ * constants (BETA1, BETA2, EPS: -D, from oneshot.fast.batched) are rounded to float
+ * from double, as torch's Python numbers are when they meet float32 weights. */
 static void adam(int P, float *p, const float *g, float *m, float *v, float step, float root) {
+    const float rate1 = (float)(1.0 - BETA1), beta2 = (float)BETA2;
+    const float rate2 = (float)(1.0 - BETA2), eps = (float)EPS;
     for (long i = 0; i < P; i++) {
-        m[i] = m[i] + 0.1f * (g[i] - m[i]);
-        v[i] = v[i] * 0.999f + 0.001f * (g[i] * g[i]);
-        p[i] = p[i] - step * m[i] / (sqrtf(v[i]) / root + 1e-8f);
+        m[i] = m[i] + rate1 * (g[i] - m[i]);
+        v[i] = v[i] * beta2 + rate2 * (g[i] * g[i]);
+        p[i] = p[i] - step * m[i] / (sqrtf(v[i]) / root + eps);
     }
 }
 
@@ -348,11 +353,10 @@ void gan_update(int64_t K, int64_t B, const float *states, const float *expert, 
         }
         float d_loss = total(R, terms), d_expert = total(R, terms + R);
         float d_generated = total(R, terms + 2 * R);
-        float *grad = dz, *spare = dz2, *gd = dgrad;
+        float *grad = dz, *spare = dz2, *dgW[NL], *dgb[NL];
+        views(dgrad, 1, dgW, dgb);  /* the gradient laid out as the weights are */
         LAYERS for (long l = NL - 1; l >= 0; l--) {   /* D's gradient, last layer first */
-            int off = 0;
-            for (long j = 0; j < l; j++) off += DW(j) * DO(j) + DO(j);
-            weight_grad(2 * R, DW(l), DO(l), dout[l], grad, gd + off, gd + off + DW(l) * DO(l));
+            weight_grad(2 * R, DW(l), DO(l), dout[l], grad, dgW[l], dgb[l]);
             if (l > 0) {
                 back_through(2 * R, DW(l), DO(l), grad, DWs[l], dout[l], spare, wt);
                 float *swap = grad; grad = spare; spare = swap;
@@ -394,11 +398,10 @@ void gan_update(int64_t K, int64_t B, const float *states, const float *expert, 
             }
         }
         grad = graw, spare = graw == dz ? dz2 : dz;
+        float *ggW[NL], *ggb[NL];
+        views(ggrad, 0, ggW, ggb);
         LAYERS for (long l = NL - 1; l >= 0; l--) {   /* G's gradient */
-            int off = 0;
-            for (long j = 0; j < l; j++) off += GW(j) * GO(j) + GO(j);
-            weight_grad(R, GW(l), GO(l), gout[l], grad, ggrad + off,
-                        ggrad + off + GW(l) * GO(l));
+            weight_grad(R, GW(l), GO(l), gout[l], grad, ggW[l], ggb[l]);
             if (l > 0) {
                 back_through(R, GW(l), GO(l), grad, GWs[l], gout[l], spare, wt);
                 float *swap = grad; grad = spare; spare = swap;

@@ -28,6 +28,7 @@ import torch
 
 from oneshot.envs import EnvSpaces
 from oneshot.errors import OneshotError, first_line
+from oneshot.fast.batched import ADAM_BETAS, ADAM_EPS
 from oneshot.fast.compiled import cache_folder, check_private, cpu_identity
 from oneshot.gan import GANConfig
 from oneshot.imitation import DemoTensors
@@ -49,7 +50,8 @@ def defines(spaces: EnvSpaces, action_features: int, hidden: tuple[int, ...],
             "AIN": str(action_features), "HIDDEN": ",".join(map(str, hidden)),
             "NH": str(len(hidden)), "DISCRETE": str(int(spaces.discrete)),
             "INPUT": str(INPUTS[discrete_input]),
-            "SATURATING": str(int(generator_loss == "saturating")), "MAXW": str(max(widths))}
+            "SATURATING": str(int(generator_loss == "saturating")), "MAXW": str(max(widths)),
+            "BETA1": repr(ADAM_BETAS[0]), "BETA2": repr(ADAM_BETAS[1]), "EPS": repr(ADAM_EPS)}
 
 
 def compiler() -> str:
