@@ -228,3 +228,9 @@ def test_the_products_alone_are_the_updates_own_shapes_each_into_its_output(monk
     seconds = bench_gan.products_seconds(products, updates=1_000, repeats=2)
     assert calls == products * 100 * 3  # a warm-up pass and two timed ones, 100 updates each
     assert seconds > 0
+
+
+def test_times_keep_three_figures_so_short_runs_stay_above_zero():
+    # a 2,000-sample run on a fast machine takes about a millisecond: two decimals made it 0
+    assert bench_gan.figures(0.0012345) == 0.00123
+    assert bench_gan.figures(103.27) == 103.0 and bench_gan.figures(7.371) == 7.37

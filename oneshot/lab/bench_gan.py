@@ -110,6 +110,12 @@ def products_seconds(products: list[tuple[int, int, int]], updates: int,
     return min(updates_of_products(100) for _ in range(repeats)) / 100 * updates
 
 
+def figures(seconds: float, digits: int = 3) -> float:
+    """``seconds`` to ``digits`` significant figures: a short test run's times stay
+    above zero, which a fixed number of decimals would round them to."""
+    return float(f"{seconds:.{digits}g}")
+
+
 def product_rate(size: int = 1024, repeats: int = 20) -> float:
     """FLOP per second of a (size x size) float32 matrix product on this thread: the
     fastest of ``repeats``, after one to warm up, so the floor is the lowest the machine allows."""
@@ -163,13 +169,13 @@ def bench_gan(repeats: int = 3, samples: int = 10_000_000, plain_samples: int = 
             warm = fast_gan.train(config, demo, [repeat], progress=progress)
             runs.append({
                 "product_gflops": round(rate / 1e9, 1),
-                "floor_seconds": round(flops * samples / rate, 2),
-                "products_seconds": round(products, 2),
-                "plain_seconds_extrapolated": round(plain * scale, 1),
-                "short_seconds_extrapolated": round(short_run * scale, 1),
-                "eager_seconds_extrapolated": round(eager * scale, 1),
-                "compiled_seconds": round(compiled.seconds - compiled.compile_seconds, 2),
-                "training_seconds": round(warm.seconds - warm.compile_seconds, 2),
+                "floor_seconds": figures(flops * samples / rate),
+                "products_seconds": figures(products),
+                "plain_seconds_extrapolated": figures(plain * scale),
+                "short_seconds_extrapolated": figures(short_run * scale),
+                "eager_seconds_extrapolated": figures(eager * scale),
+                "compiled_seconds": figures(compiled.seconds - compiled.compile_seconds),
+                "training_seconds": figures(warm.seconds - warm.compile_seconds),
                 "package_wait_seconds": round(warm.compile_seconds, 3),
                 "imitate_seconds": imitate_seconds(env_id, samples, 1),
                 "five_seeds_imitate_seconds": imitate_seconds(env_id, samples, FIVE),
