@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -250,6 +251,12 @@ def gone(processes: list[psutil.Process]) -> bool:
     return not alive
 
 
+def left_folders(processes: list[psutil.Process]) -> list[Path]:
+    """The unit folders the ended ``processes`` left in the temporary directory."""
+    return [path for process in processes for path in Path(tempfile.gettempdir()).glob(
+        sweeps.unit_folder_prefix(process.pid) + "*")]
+
+
 @pytest.mark.slow
 def test_a_killed_or_interrupted_driver_resumes_and_redoes_no_unit(tmp_path):
     driver = start(QUICK_STUDY, tmp_path)
@@ -257,6 +264,7 @@ def test_a_killed_or_interrupted_driver_resumes_and_redoes_no_unit(tmp_path):
     driver.kill()
     driver.wait()
     assert workers and gone(workers), "the workers end with their driver"
+    assert not left_folders(workers), "a worker that ends with its driver removes its units"
     killed = records(tmp_path)
 
     driver = start(QUICK_STUDY, tmp_path)  # the same command resumes; Ctrl-C stops it
@@ -267,7 +275,7 @@ def test_a_killed_or_interrupted_driver_resumes_and_redoes_no_unit(tmp_path):
     assert err.strip().splitlines()[-1] == ("oneshot study: interrupted; run the same command "
                                             "again to resume")
     assert "Traceback" not in err and "Warning" not in err, err
-    assert gone(workers)
+    assert gone(workers) and not left_folders(workers)
     assert not list(tmp_path.rglob("*.tmp")) and not (tmp_path / ".oneshot.lock").exists()
     interrupted = records(tmp_path)
     assert len(killed) < len(interrupted) < QUICK_UNITS

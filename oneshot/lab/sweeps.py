@@ -31,6 +31,7 @@ import json
 import multiprocessing
 import os
 import select
+import shutil
 import signal
 import socket
 import sys
@@ -124,7 +125,7 @@ def execute(task: Task, settings: dict, inputs: dict, threads: int, progress: bo
             ) -> Finished:
     """Run one unit in a fresh temporary folder (on a worker) and collect what it wrote."""
     torch.set_num_threads(threads)
-    with tempfile.TemporaryDirectory(prefix="oneshot-unit-") as name:
+    with tempfile.TemporaryDirectory(prefix=unit_folder_prefix(os.getpid())) as name:
         folder = Path(name)
         start = time.perf_counter()
         record = task(settings, inputs, Worker(folder, threads, progress))
@@ -132,6 +133,18 @@ def execute(task: Task, settings: dict, inputs: dict, threads: int, progress: bo
         files = {path.relative_to(folder).as_posix(): path.read_bytes()
                  for path in sorted(folder.rglob("*")) if path.is_file()}
     return Finished(record, files, seconds, machine())
+
+
+def unit_folder_prefix(worker: int) -> str:
+    """The start of the name of every unit folder the process ``worker`` makes: by it a
+    worker that must end at once, or the driver that killed one, finds what it left."""
+    return f"oneshot-unit-{worker}-"
+
+
+def remove_unit_folders(worker: int) -> None:
+    """Remove the unit folders of the process ``worker``, which ended in a unit."""
+    for path in Path(tempfile.gettempdir()).glob(unit_folder_prefix(worker) + "*"):
+        shutil.rmtree(path, ignore_errors=True)
 
 
 Outcome = Finished | str
@@ -259,16 +272,20 @@ def _process_pool(width: int) -> Iterator[futures.ProcessPoolExecutor]:
     context.set_forkserver_preload(["oneshot.lab.sweeps"])
     pool = futures.ProcessPoolExecutor(width, mp_context=context, initializer=_start_worker,
                                        initargs=(os.getpid(),))
+    killed = []
     try:
         yield pool
     except BaseException:
         # units still in flight (Ctrl-C, an error) are abandoned, not waited for;
         # the pool has no public way to end its processes
-        for process in list((pool._processes or {}).values()):
+        killed = list((pool._processes or {}).values())
+        for process in killed:
             process.kill()
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        for process in killed:  # ended now: nothing writes in their folders any more
+            remove_unit_folders(process.pid)
 
 
 def _start_worker(driver: int) -> None:
@@ -292,6 +309,7 @@ def _exit_with(driver: int) -> None:
 
     def watch() -> None:
         select.select([handle], [], [])
+        remove_unit_folders(os.getpid())  # os._exit runs no TemporaryDirectory's cleanup
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="oneshot-driver-watch").start()
