@@ -285,7 +285,8 @@ def _process_pool(width: int) -> Iterator[futures.ProcessPoolExecutor]:
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         for process in killed:  # ended now: nothing writes in their folders any more
-            remove_unit_folders(process.pid)
+            if process.pid is not None:
+                remove_unit_folders(process.pid)
 
 
 def _start_worker(driver: int) -> None:
