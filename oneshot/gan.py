@@ -96,8 +96,8 @@ class GANConfig(ImitationConfig):
 
 CHOSEN: dict[str, dict] = {
     "CartPole-v1": {"discrete_input": "softmax"},
-    "Pendulum-v1": {"window": 100, "windows_per_update": 4},
-    "Hopper-v5": {"window": 100, "windows_per_update": 4},
+    "Pendulum-v1": {},
+    "Hopper-v5": {},
 }
 """Per environment, the settings chapter 4's study chose on the validation episodes: the
 change of its best variant against the base (``oneshot.lab.study.chosen_variant``; a test
