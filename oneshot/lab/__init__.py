@@ -9,6 +9,7 @@ every number came from and writes the tables.
 ``shipped``               the shipped experts and demonstrations; the committed results
 ``datasets``              demonstrations as Minari datasets, read as data only (ch. 7)
 ``sweeps``                the one resumable runner of units of work, local or on Ray
+``staleness``             the committed results whose code has changed since they were made
 ``schedules``             the committed units' table, and their wall time on a cluster
 ``methods``               every method by name: train and save, load any checkpoint
 ``study``                 the study behind the GAN's defaults, and the ablations

@@ -349,6 +349,28 @@ def _run_execute(args: argparse.Namespace) -> dict:
 
     return runs.execute(args.notebooks)
 
+# --- stale --------------------------------------------------------------------
+
+
+def _add_stale(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--results", type=Path, default=None,
+                        help="the results folder (default: the book's, book/results)")
+
+
+def _run_stale(args: argparse.Namespace) -> dict:
+    from oneshot.lab import shipped, staleness
+
+    folder = args.results or shipped.results_dir()
+    if not folder.is_dir():
+        raise OneshotError(f"{folder}: no such folder")
+    stale = staleness.stale_results(folder)
+    for entry in stale:
+        why = entry.reason or "changed since: " + ", ".join(entry.changed)
+        print(f"{entry.path.relative_to(folder)} ({entry.commit[:7]}): {why}")
+    print(f"{len(stale)} stale result(s) in {folder}")
+    return {"stale": [entry.path.relative_to(folder).as_posix() for entry in stale]}
+
+
 # --- bench --------------------------------------------------------------------
 
 
@@ -446,6 +468,7 @@ _COMMANDS: dict[str, tuple[str, Callable, Callable]] = {
     "study": ("run the study behind the GAN's defaults, or chapter 6's ablations", _add_study,
               _run_study),
     "bench": ("measure speed and quality against the targets", _add_bench, _run_bench),
+    "stale": ("list the committed results the code has moved past", _add_stale, _run_stale),
 }
 
 
