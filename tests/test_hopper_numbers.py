@@ -9,7 +9,7 @@ import pytest
 from oneshot import published, results_dir
 from oneshot.demos import Demonstration
 from oneshot.falls import TIME_LIMIT, Ending
-from oneshot.lab import anchors, hopper_numbers, reproduce, shipped
+from oneshot.lab import anchors, hopper_numbers, reproduce, shipped, study
 from oneshot.lab.hopper_numbers import HOPPER, TARGET, Committed
 
 
@@ -56,6 +56,13 @@ def test_every_number_the_chapter_quotes_is_named_once(committed: Committed,
     assert numbers["target_return"] == pytest.approx(TARGET * committed.expert_mean)
     assert numbers["first_seed"] == committed.results["training_seeds"][0]
     assert numbers["demo_return"] == demo.total_return
+    # the runner-up: the best candidate but the chosen, and never above it
+    candidates = {v.name for v in study.candidates("Hopper-v5")}
+    assert numbers["study_runner_up_name"] in candidates - {numbers["study_chosen_name"]}
+    assert numbers["study_runner_up"] == max(
+        row["mean"] for row in committed.study
+        if row["name"] in candidates - {numbers["study_chosen_name"]})
+    assert numbers["study_runner_up"] <= numbers["study_chosen"]
     # the appendix's costs: every unit of the reproduction, GAIL's seeds among them
     assert numbers["cost_reproduce_units"] == len(committed.unit_seconds)
     assert numbers["cost_gail_minutes_low"] <= numbers["cost_gail_minutes_high"]

@@ -43,6 +43,9 @@ def test_an_environments_numbers_are_read_from_its_rows(results):
     assert numbers["worst"] == min(row["mean"] for row in full)
     assert numbers["others_worst"] == min(row["mean"] for row in full if row["name"] != "base")
     assert numbers["best_over_base"] == best["mean"] - named["base"]["mean"]
+    second = max((row for row in full if row is not best), key=lambda row: row["mean"])
+    assert numbers["second_name"] == second["name"]
+    assert numbers["best_over_second"] == best["mean"] - second["mean"] >= 0
     assert numbers["fit_high"] == max(np.mean(row["demo_fit"]) for row in full)
     assert numbers["start0"] == named["demonstration from reset(seed=0)"]["mean"]
     assert numbers["base_low"] == min(named["base"]["seed_means"])

@@ -161,12 +161,16 @@ def demo_numbers(c: Committed, demo: Demonstration, time_limit: int) -> dict[str
 
 
 def study_numbers(c: Committed) -> dict[str, object]:
-    """The study's numbers the text quotes: the base GAN, the chosen one, BC, the spread
-    across seeds and the hours it took."""
+    """The study's numbers the text quotes: the base GAN, the chosen one and the next best
+    candidate, BC, the spread across seeds and the hours it took."""
     named = {row["name"]: row for row in c.study}
     chosen = study.chosen_variant(c.study, HOPPER).name
+    others = [variant.name for variant in study.candidates(HOPPER) if variant.name != chosen]
+    runner_up = max(others, key=lambda name: named[name]["mean"])
     return {"study_base": named["base"]["mean"], "study_chosen": named[chosen]["mean"],
-            "study_chosen_name": chosen, "study_bc": named["behavioural cloning"]["mean"],
+            "study_chosen_name": chosen, "study_runner_up_name": runner_up,
+            "study_runner_up": named[runner_up]["mean"],
+            "study_bc": named["behavioural cloning"]["mean"],
             "study_seed_spread": named["base"]["std_across_seeds"],
             "study_hours": sum(row["unit"]["seconds"] for row in c.study) / 3600,
             "gail_steps": c.rows["gail"]["env_steps"][0]}

@@ -70,10 +70,11 @@ def environment_numbers(listed: list[dict], env_id: str) -> dict[str, Any]:
     Each variant's mean return under its key (:data:`VARIANT_KEYS`); the
     base's lowest and highest seed and its spread; among the GAN rows at the
     full budget the best and worst mean and their names, the worst but the
-    base's (``others_worst``), the best's lead over the base, the lowest and
-    highest mean fit; the 10^6 budget's fit, the mirror's lowest and highest
-    seed, BC's lowest seed and its count of seeds, the base's and BC's
-    training seconds and their ratio, and the study's pick (``chosen_name``).
+    base's (``others_worst``), the best's lead over the base and over the
+    next best (``second_name``, ``best_over_second``), the lowest and highest
+    mean fit; the 10^6 budget's fit, the mirror's lowest and highest seed,
+    BC's lowest seed and its count of seeds, the base's and BC's training
+    seconds and their ratio, and the study's pick (``chosen_name``).
     """
     rows = {row["name"]: row for row in listed}
     base, bc, mirror = rows["base"], rows[study.BC_BASE.name], rows[study.GAN_MIRROR.name]
@@ -88,6 +89,7 @@ def environment_numbers(listed: list[dict], env_id: str) -> dict[str, Any]:
         "worst": full[0]["mean"], "worst_name": full[0]["name"],
         "others_worst": min(row["mean"] for row in full if row is not base),
         "best_over_base": full[-1]["mean"] - base["mean"],
+        "second_name": full[-2]["name"], "best_over_second": full[-1]["mean"] - full[-2]["mean"],
         "fit_low": min(fits), "fit_high": max(fits),
         "budget_fit": float(np.mean(rows[study.BUDGET_1E6.name]["demo_fit"])),
         "mirror_low": min(mirror["seed_means"]), "mirror_high": max(mirror["seed_means"]),
