@@ -102,6 +102,7 @@ def test_the_quoted_numbers_are_the_results_files(results):
               for rows in map(raw_rows, closing.TASKS) if "bc+mirror" in rows]
     assert numbers["pairings"] == len(pairs) == 5
     assert numbers["bc_ahead"] == sum(bc["mean"] > gan["mean"] for gan, bc in pairs)
+    assert numbers["gan_ahead"] == sum(gan["mean"] > bc["mean"] for gan, bc in pairs)
     assert numbers["met_hopper"] == "GAIL" and numbers["met_pendulum"] == "no method"
     assert "gan_pendulum_share" not in numbers  # no share of a cost
 
@@ -139,3 +140,14 @@ def test_every_table_fits_the_column(results):
     for name, table in closing.tables(results).items():
         widest = max(len(" ".join(row)) for row in cells(table))
         assert widest <= 70, (name, widest)
+
+
+def test_the_best_offline_method_names_every_one_tied_at_the_top(results):
+    record = json.loads(json.dumps({k: v for k, v in results.items() if k != "paper_run"}))
+    rows = record["environments"]["Pendulum-v1"]["methods"]
+    for method in closing.OFFLINE:
+        rows[method]["mean"] = -500.0
+    rows["bc"]["mean"] = rows["gan+mirror"]["mean"] = -150.0
+    assert closing.best_offline(record, "Pendulum-v1") == ["gan+mirror", "bc"]
+    rows["bc"]["mean"] = -149.0
+    assert closing.best_offline(record, "Pendulum-v1") == ["bc"]

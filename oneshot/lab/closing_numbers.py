@@ -120,10 +120,13 @@ def pairings(results: dict) -> list[tuple[str, str, str]]:
             if {gan, bc} <= set(methods_of(results, env_id))]
 
 
-def best_offline(results: dict, env_id: str) -> str:
-    """The method of :data:`OFFLINE` with the highest mean return on one task."""
+def best_offline(results: dict, env_id: str) -> list[str]:
+    """The methods of :data:`OFFLINE` with the highest mean return on one task, in the
+    order of :data:`OFFLINE`: more than one where they tie (at 500 on CartPole, say)."""
     rows = methods_of(results, env_id)
-    return max((m for m in OFFLINE if m in rows), key=lambda m: rows[m]["mean"])
+    held = [m for m in OFFLINE if m in rows]
+    top = max(rows[m]["mean"] for m in held)
+    return [m for m in held if rows[m]["mean"] == top]
 
 
 def numbers(results: dict) -> dict[str, object]:
@@ -132,15 +135,16 @@ def numbers(results: dict) -> dict[str, object]:
     Per task and method (``gan_mirror_pendulum``: a ``-`` or ``+`` is written ``_``) the
     mean, the ends of its 95% interval (``_ci_low``, ``_ci_high``), its gap to the expert
     (``_gap``) and, where the expert's return is positive, its share of it (``_share``);
-    per task the target
-    (``target_KEY``), the methods that meet it (``met_KEY``, as prose lists them), the best
-    method without environment steps (``offline_best_KEY``, its label, with ``_gap``), and
-    GAIL's environment steps per seed (``gail_steps_KEY``).  Over the tasks, how many
-    pairings of the GAN and BC on the same data there are (``pairings``), in how many BC
-    scores higher (``bc_ahead``) and the most minutes, all seeds, BC took in any
-    (``bc_minutes_max``) against the fewest the GAN took (``gan_minutes_min``).  From chapter
-    5's Table 2, the least and most times TRPO's minutes per iteration are the GAN's
-    (``ratio_min``, ``ratio_max``) and the paper's (``paper_ratio_min``, ``_max``).
+    per task the target (``target_KEY``), the methods that meet it (``met_KEY``, as prose
+    lists them), the best methods without environment steps (``offline_best_KEY``, their
+    labels as prose lists them, more than one where they tie, with the ``_gap`` they
+    share), and GAIL's environment steps per seed (``gail_steps_KEY``).  Over the tasks,
+    how many pairings of the GAN and BC on the same data there are (``pairings``), in how
+    many BC scores higher (``bc_ahead``) and in how many the GAN (``gan_ahead``), the most
+    minutes, all seeds, BC took in any (``bc_minutes_max``) against the fewest the GAN took
+    (``gan_minutes_min``).  From chapter 5's Table 2, the least and most times TRPO's
+    minutes per iteration are the GAN's (``ratio_min``, ``ratio_max``) and the paper's
+    (``paper_ratio_min``, ``_max``).
     """
     found: dict[str, object] = {}
     for env_id in TASKS:
@@ -158,8 +162,8 @@ def numbers(results: dict) -> dict[str, object]:
         offline = best_offline(results, env_id)
         found |= {f"target_{key(env_id)}": comparisons.TARGETS[env_id],
                   f"met_{key(env_id)}": listing(met) if met else "no method",
-                  f"offline_best_{key(env_id)}": SHORT_LABELS[offline],
-                  f"offline_best_{key(env_id)}_gap": gap(results, env_id, offline),
+                  f"offline_best_{key(env_id)}": listing([SHORT_LABELS[m] for m in offline]),
+                  f"offline_best_{key(env_id)}_gap": gap(results, env_id, offline[0]),
                   f"gail_steps_{key(env_id)}": int(np.mean(rows["gail"]["env_steps"]))}
     paired = pairings(results)
     rows_of = {env_id: methods_of(results, env_id) for env_id in TASKS}
@@ -168,6 +172,8 @@ def numbers(results: dict) -> dict[str, object]:
         "pairings": len(paired),
         "bc_ahead": sum(rows_of[e][bc]["mean"] > rows_of[e][gan]["mean"]
                         for e, gan, bc in paired),
+        "gan_ahead": sum(rows_of[e][gan]["mean"] > rows_of[e][bc]["mean"]
+                         for e, gan, bc in paired),
         "bc_minutes_max": max(rows_of[e][bc]["train_minutes"] for e, _, bc in paired),
         "gan_minutes_min": min(rows_of[e][gan]["train_minutes"] for e, gan, _ in paired),
         **{name: timing[name] for name in ("ratio_min", "ratio_max", "paper_ratio_min",
