@@ -84,7 +84,7 @@ def test_every_subcommand_has_help_and_json():
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
     assert set(commands) == {"expert", "demo", "imitate", "gail", "evaluate", "reproduce", "dagger",
-                             "study", "execute", "bench"}
+                             "study", "execute", "bench", "stale"}
     for name, sub in commands.items():
         assert sub.description, name
         assert "--json" in sub.format_help(), name

@@ -14,8 +14,9 @@ def test_the_study_chooses_per_environment_and_overrides_win():
     assert gan.default_config("CartPole-v1").discrete_input == "softmax"
     assert gan.default_config("CartPole-v1", discrete_input="gumbel").discrete_input == "gumbel"
     hopper = gan.default_config("Hopper-v5", samples=10)
-    assert (hopper.window, hopper.windows_per_update, hopper.samples) == (100, 4, 10)
-    pendulum = gan.default_config("Pendulum-v1")
+    assert (hopper.window, hopper.windows_per_update, hopper.samples) == (50, 8, 10)
+    assert gan.default_config("Pendulum-v1") == gan.GANConfig("Pendulum-v1")  # the base
+    pendulum = gan.default_config("Pendulum-v1", window=100, windows_per_update=4)
     assert (pendulum.window, pendulum.windows_per_update) == (100, 4)
     assert pendulum == gan.GANConfig("Pendulum-v1", window=100, windows_per_update=4)
     with pytest.raises(OneshotError, match="discrete_input must be one of"):

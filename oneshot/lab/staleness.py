@@ -25,9 +25,15 @@ from oneshot.errors import OneshotError
 from oneshot.storage.reading import open_regular, parse_json
 
 PACKAGE = Path(__file__).resolve().parents[1]
-"""The ``oneshot`` package's folder."""
+"""The ``oneshot`` package's folder.
+
+:meta hide-value:
+"""
 ROOT = PACKAGE.parent
-"""The checkout: the folder git runs in."""
+"""The checkout: the folder git runs in.
+
+:meta hide-value:
+"""
 BENCH_MODULES = {"gan": "oneshot.lab.bench_gan", "trpo": "oneshot.lab.bench",
                  "trpo-fast": "oneshot.lab.bench", "trpo-reference": "oneshot.lab.bench"}
 """Per benchmark report's ``benchmark`` field, the module that writes it."""
