@@ -18,7 +18,7 @@ digests in its settings, and its key changes with them.
 import ast
 import re
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from oneshot.errors import OneshotError
@@ -136,6 +136,8 @@ def _git(*args: str) -> subprocess.CompletedProcess:
 
 def staleness(path: Path, module: str, commit: str) -> Staleness:
     """Whether the result in ``path``, made by ``module`` at ``commit``, is current."""
+    if not COMMIT.fullmatch(commit):
+        return Staleness(path, commit, reason="it records no commit")
     files = closure(module)
     if not files:
         return Staleness(path, commit, reason=f"its task's module {module} no longer exists")
@@ -173,9 +175,10 @@ def _code_differs(commit: str, name: str) -> bool:
     return code(before.stdout) != code(now.read_text())
 
 
-def result_staleness(path: Path) -> Staleness | None:
-    """The staleness of one committed JSON file: a unit record (its ``unit`` names a task and
-    a commit) or a benchmark report; None for any other file (tables, arguments)."""
+def made_by(path: Path) -> tuple[str, str] | None:
+    """The module and commit that made one committed JSON file: a unit record (its ``unit``
+    names a task and a commit) or a benchmark report; None for any other file (tables,
+    arguments)."""
     if path.is_symlink():
         raise OneshotError(f"{path} is a symbolic link; a committed result is a file")
     with open_regular(path, "result", MAX_RESULT_BYTES) as file:
@@ -191,12 +194,27 @@ def result_staleness(path: Path) -> Staleness | None:
         return None
     provenance = where.get("provenance")
     commit = provenance.get("git_commit") if isinstance(provenance, dict) else None
-    if not (isinstance(commit, str) and COMMIT.fullmatch(commit)):
-        return Staleness(path, str(commit), reason="it records no commit")
-    return staleness(path, module, commit)
+    return module, commit if isinstance(commit, str) else str(commit)
+
+
+def result_staleness(path: Path) -> Staleness | None:
+    """The staleness of one committed JSON file (:func:`made_by`), None for a file no
+    module made."""
+    origin = made_by(path)
+    return None if origin is None else staleness(path, *origin)
 
 
 def stale_results(folder: Path) -> list[Staleness]:
-    """Every unit record and benchmark report under ``folder`` that is not current."""
-    found = (result_staleness(path) for path in sorted(folder.rglob("*.json")))
-    return [entry for entry in found if entry is not None and not entry.current]
+    """Every unit record and benchmark report under ``folder`` that is not current; the
+    records made by one module at one commit share one walk of its closure."""
+    verdicts: dict[tuple[str, str], Staleness] = {}
+    stale = []
+    for path in sorted(folder.rglob("*.json")):
+        origin = made_by(path)
+        if origin is None:
+            continue
+        if origin not in verdicts:
+            verdicts[origin] = staleness(path, *origin)
+        if not verdicts[origin].current:
+            stale.append(replace(verdicts[origin], path=path))
+    return stale
